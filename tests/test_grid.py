@@ -363,28 +363,37 @@ def test_ray_cast_matches_exact_traversal_on_lattice_poses(rng, skip_empty):
 
 
 def test_jump_tables_are_safe(rng):
-    # a beam from any point of a cell, with a slope in [0, 1/m], stays in free cells for
-    # as many columns as the table says (dense sampling of random beams)
+    # a beam that starts a column in a cell, with a slope in the cone [c/m, (c + 1)/m],
+    # stays in free cells for as many columns as the table says (dense sampling)
+    cones = [(1, 0), (2, 0), (2, 1), (4, 0), (4, 1), (4, 2), (4, 3)]
+    checked = 0
     for _ in range(40):
         rows, cols = rng.integers(2, 20, 2)
         occ = rng.random((rows, cols)) < rng.choice([0.05, 0.15, 0.3])
-        for m in (1, 2, 4):
-            free = _cone_free_runs(occ[None], m)[0]
+        for m, c in cones:
+            free = _cone_free_runs(occ[None], m, c)[0]
             for _ in range(20):
                 i, j = rng.integers(0, rows), rng.integers(0, cols)
-                x0, y0 = j + rng.random(), i + rng.random()
-                slope = rng.uniform(0.0, 1.0 / m)
+                x0, y0 = float(j), i + rng.random()
+                slope = rng.uniform(c / m, (c + 1) / m)
                 end = min(j + free[i, j], cols) - 1e-9
                 if end <= x0:
                     continue
                 x = np.linspace(x0, end, 2000)
-                r, c = np.floor(y0 + (x - x0) * slope).astype(int), np.floor(x).astype(int)
+                r, col = np.floor(y0 + (x - x0) * slope).astype(int), np.floor(x).astype(int)
                 inside = r < rows
-                assert not occ[r[inside], c[inside]].any(), (m, i, j, x0, y0, slope)
-    # and they are not trivial: in an empty strip the octant cone runs to the map's edge
+                assert not occ[r[inside], col[inside]].any(), (m, c, i, j, y0, slope)
+                checked += 1
+    assert checked > 1000
+    # and they are not trivial: in an empty strip the octant cone runs to the map's edge,
+    # and a steep cone passes an obstacle that blocks the flat one
     occ = np.zeros((3, 10), dtype=bool)
     occ[0, 7] = True
     np.testing.assert_array_equal(_cone_free_runs(occ[None], 1)[0][0, :8], [7, 6, 5, 4, 3, 2, 1, 0])
+    occ = np.zeros((12, 12), dtype=bool)
+    occ[0, 3] = True  # ahead of a flat beam from cell (0, 0), below a steep one
+    assert _cone_free_runs(occ[None], 4, 0)[0][0, 0] == 3
+    assert _cone_free_runs(occ[None], 4, 3)[0][0, 0] > 3
 
 
 def test_many_rays_at_once_match_small_batches(rng):

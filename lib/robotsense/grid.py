@@ -25,9 +25,11 @@ the leading dimensions (ALGORITHMS.md, "Conventions").
 
 from __future__ import annotations
 
+import itertools
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Any
 
 import numpy as np
@@ -44,13 +46,14 @@ __all__ = [
 
 # Ray-traversal constants (in cell units).
 _TIE = 1e-9  # crossings closer than this (major axis) are one crossing of a cell corner
-_JUMP_MARGIN = 1e-6  # an empty-space jump stops this much short of the safe distance
-_SLOPE_CLASSES = (1, 2, 4)  # cones of the jump tables: slopes in [0, 1/m] within an octant
-_SLOPE_MARGIN = 1e-6  # a beam uses the cone of class m only if its slope is <= 1/m - this
+# cones of the jump tables: (m, c), slopes in [c/m, (c + 1)/m] within an octant
+_SLOPE_CLASSES = ((1, 0), (2, 0), (2, 1), (4, 0), (4, 1), (4, 2), (4, 3))
+_SLOPE_MARGIN = 1e-6  # a beam uses a cone only if its slope is this far inside (but 0 is in)
+_SLOPE_BINS = 1 << 12  # the cone of a slope s is looked up by floor(s * _SLOPE_BINS)
 _PAD = 3  # free cells around every octant table (a step looks at most 2 cells ahead)
-_IN_FLIGHT = 16384  # rays traced together: few iterations, arrays that fit in the CPU cache
-_BLOCK = 16384  # rays set up together
-_STATE_ROWS = 8  # ray, A, D, s, ob, W, go, A_lim (see _beam_frames)
+_BLOCK = 65536  # rays traced together (few iterations) ...
+_SETUP = 16384  # ... and set up together (temporaries that fit in the CPU cache)
+_STATE_ROWS = 8  # ray, D, s, oc, W, go, L, tie (see _beam_frames)
 
 
 def _origin(origin: Any) -> tuple[float, float]:
@@ -311,18 +314,18 @@ class OccupancyGrid:
         cells on every side, a block of ``S = (rows + 2 _PAD)(cols + 2 _PAD)`` cells.
 
         Returns ``(occupied, jump)``: ``occupied`` (bool, ``8 S``) holds the eight turned
-        grids; ``jump`` (uint16, ``(1 + 8 Q) S``) a block of zeros, then for every slope
-        class ``m`` of ``_SLOPE_CLASSES`` the eight tables of ``max(F - 1, 0)``, ``F`` from
-        :func:`_cone_free_runs`: a beam of that octant with a slope ``<= 1/m`` can move
-        ``F - 1`` cells along its major axis from any point of the cell without touching
-        an occupied cell.
+        grids; ``jump`` (uint8, ``(1 + 8 Q) S``) a block of zeros, then for every cone
+        ``(m, c)`` of ``_SLOPE_CLASSES`` the eight tables of ``F`` from
+        :func:`_cone_free_runs` (at most 255): a beam of that octant with a slope in the
+        cone that starts a column in the cell can move ``F`` columns along its major axis
+        without touching an occupied cell.
         """
         occ = self.occupied
         rows, cols = occ.shape
         p = _PAD
         size = (rows + 2 * p) * (cols + 2 * p)
         occupied = np.zeros(8 * size, dtype=bool)
-        jump = np.zeros((1 + 8 * len(_SLOPE_CLASSES)) * size, dtype=np.uint16)
+        jump = np.zeros((1 + 8 * len(_SLOPE_CLASSES)) * size, dtype=np.uint8)
         for y_major in (0, 1):
             base = occ.T if y_major else occ
             # the four orientations of this axis, stacked (rows = minor, cols = major)
@@ -333,11 +336,9 @@ class OccupancyGrid:
             for o in range(4):
                 k = 4 * y_major + o
                 occupied[k * size : (k + 1) * size] = padded[o].ravel()
-            for q, m in enumerate(_SLOPE_CLASSES):
-                f = _cone_free_runs(turned, m)
-                g = np.pad(
-                    np.clip(f - 1.0, 0.0, 65535.0).astype(np.uint16), ((0, 0), (p, p), (p, p))
-                )
+            for q, (m, c) in enumerate(_SLOPE_CLASSES):
+                f = _cone_free_runs(turned, m, c)
+                g = np.pad(np.minimum(f, 255.0).astype(np.uint8), ((0, 0), (p, p), (p, p)))
                 for o in range(4):
                     k = 1 + 8 * q + 4 * y_major + o
                     jump[k * size : (k + 1) * size] = g[o].ravel()
@@ -346,34 +347,39 @@ class OccupancyGrid:
         return occupied, jump
 
 
-def _cone_free_runs(occ: np.ndarray, m: int) -> np.ndarray:
-    """Free columns ahead of every cell for beams with slopes in ``[0, 1/m]`` (cells).
+def _cone_free_runs(occ: np.ndarray, m: int, c: int = 0) -> np.ndarray:
+    """Free columns ahead of every cell for beams with slopes in ``[c/m, (c + 1)/m]`` (cells).
 
     ``occ`` is a stack ``(k, rows, cols)`` of grids turned so that the beams move right
-    (growing column) and up (growing row). A beam from any point of cell ``(i, j)`` with
-    slope ``0 <= dy/dx <= 1/m`` rises by less than one row over ``m`` columns, so over
-    columns ``j .. j + m - 1`` it stays in rows ``i`` and ``i + 1`` and enters column
-    ``j + m`` in one of those rows. Hence ``F(i, j)``, the number of leading free columns
-    of the cells it can touch (its *cone*), satisfies ``F = r`` if the two-row strip has
-    only ``r < m`` free columns from ``j``, else ``F >= m + min(F(i, j + m), F(i + 1, j + m))``
-    (the rest of the cone lies in the cones of those two cells); the recursion gives this
-    lower bound. Outside the map everything is free. For ``m = 1`` the cone is the whole
-    octant ``[0°, 45°]``.
+    (growing column) and up (growing row). A beam that starts column ``j`` (``A = j``) at
+    a height ``B`` in ``[i, i + 1]`` with such a slope (``lo <= dB/dA <= hi``) lies, in
+    column ``j + e`` (``e < m``), between rows ``i + floor(lo e)`` and
+    ``i + ceil(1 + hi (e + 1)) - 1`` (its *cone*), and enters column ``j + m`` in row
+    ``i + c`` or ``i + c + 1``. Hence ``F(i, j)``, the number of leading free columns of
+    the cells it can touch, satisfies ``F = r`` if only the first ``r < m`` columns of the
+    cone are free, else ``F >= m + min(F(i + c, j + m), F(i + c + 1, j + m))``; the
+    recursion gives this lower bound. Outside the map everything is free. ``(1, 0)`` is
+    the whole octant ``[0°, 45°]``.
     """
     k, rows, cols = occ.shape
+    lo, hi = c / m, (c + 1) / m
     big = 1e9
+    top = math.ceil(1 + hi * m)  # rows of free space above the map the cone can reach
     # columns first, so that one column of all k grids is contiguous
-    blocked = occ.transpose(2, 0, 1).copy()
-    blocked[:, :, :-1] |= blocked[:, :, 1:].copy()
-    col = np.arange(cols, dtype=float)[:, None, None]
-    # free columns of the strip from j: distance to the next blocked column (inf if none)
-    nxt = np.minimum.accumulate(np.where(blocked, col, np.inf)[::-1], axis=0)[::-1]
-    run = np.minimum(nxt - col, big)
-    f = np.full((cols + m, k, rows + 1), big)  # a free row above the map, free columns after it
+    padded = np.zeros((cols, k, rows + top), dtype=bool)
+    padded[:, :, :rows] = occ.transpose(2, 0, 1)
+    run = np.full((cols, k, rows), float(m))  # the first blocked column of the cone, or m
+    for e in range(m - 1, -1, -1):
+        r0, r1 = math.floor(lo * e), math.ceil(1 + hi * (e + 1)) - 1
+        band = padded[e:, :, r0 : r0 + rows].copy()
+        for r in range(r0 + 1, r1 + 1):
+            band |= padded[e:, :, r : r + rows]
+        run[: cols - e][band] = e
+    f = np.full((cols + m, k, rows + c + 2), big)  # free rows above the map, free columns after
     for j1 in range(cols, 0, -m):
         j0 = max(j1 - m, 0)
         ahead = f[j0 + m : j1 + m]
-        tail = np.minimum(ahead[:, :, :-1], ahead[:, :, 1:])
+        tail = np.minimum(ahead[:, :, c : c + rows], ahead[:, :, c + 1 : c + 1 + rows])
         tail += m
         r = run[j0:j1]
         f[j0:j1, :, :rows] = np.where(r < m, r, tail)
@@ -460,25 +466,37 @@ def _ray_setup(
 
 def _beam_blocks(
     g: OccupancyGrid, poses: np.ndarray, angles: np.ndarray, z_cells: float, skip_empty: bool
-) -> Iterator[tuple[np.ndarray, list[Any]]]:
+) -> Iterator[tuple[np.ndarray, list[list[Any]]]]:
     """The beams of ``poses`` ``(n, 3)`` at ``angles`` ``(k,)``, about ``_BLOCK`` at a time.
 
     Ray ``i * k + j`` is beam ``j`` of pose ``i``; beams that never reach the map within
-    ``z_max`` are left out (their ``z*`` is ``z_max``).
+    ``z_max`` are left out (their ``z*`` is ``z_max``). Every block is the state of its
+    rays and the hit parameters of its parts (set up ``_SETUP`` rays at a time, so that
+    the temporaries stay small).
     """
     k = angles.size
     ca, sa = np.cos(angles), np.sin(angles)
     rows, cols = g.shape
-    per = max(1, _BLOCK // k)
-    for p0 in range(0, poses.shape[0], per):
-        block = poses[p0 : p0 + per]
+    per = max(1, _SETUP // k)  # poses set up together ...
+    many = per * max(1, _BLOCK // (per * k))  # ... and traced together
+    for p0 in range(0, poses.shape[0], many):
+        block = poses[p0 : p0 + many]
         first = np.arange(p0, p0 + block.shape[0]) * k
         u = (block[:, 0] - g.origin[0]) / g.resolution
         v = (block[:, 1] - g.origin[1]) / g.resolution
         inside = (u >= 0) & (u < cols) & (v >= 0) & (v < rows)
-        if inside.any():
-            yield _fan_frames(g, block[inside], first[inside], ca, sa, z_cells, skip_empty)
-        if not inside.all():
+        ins = np.flatnonzero(inside)
+        if ins.size:
+            state = np.empty((_STATE_ROWS, ins.size * k))
+            parts = []
+            for i0 in range(0, ins.size, per):
+                pick = ins[i0 : i0 + per]
+                out = state[:, i0 * k : (i0 + pick.size) * k]
+                parts.append(
+                    _fan_frames(g, block[pick], first[pick], ca, sa, z_cells, skip_empty, out)
+                )
+            yield state, parts
+        if ins.size < inside.size:
             out = block[~inside]
             # cos/sin of (theta + alpha) from the angle sums: 2 (n + k) trigonometric calls
             ct, st = np.cos(out[:, 2:3]), np.sin(out[:, 2:3])
@@ -489,7 +507,8 @@ def _beam_blocks(
             ray, u0, v0, dx, dy, t_in, t_lim = _ray_setup(g, x, y, c, s, z_cells)
             if ray.size:
                 ray = (first[~inside][:, None] + np.arange(k)).ravel()[ray]
-                yield _beam_frames(g, ray, u0, v0, dx, dy, t_in, t_lim, skip_empty)
+                state, extra = _beam_frames(g, ray, u0, v0, dx, dy, t_in, t_lim, skip_empty)
+                yield state, [extra]
 
 
 def _fan_frames(
@@ -500,8 +519,9 @@ def _fan_frames(
     sa: np.ndarray,
     z_cells: float,
     skip_empty: bool,
-) -> tuple[np.ndarray, list[Any]]:
-    """:func:`_beam_frames` for all beams of poses inside the map.
+    out: np.ndarray,
+) -> list[Any]:
+    """:func:`_beam_frames` for all beams of poses inside the map, the state into ``out``.
 
     The same state, computed per pose where it can: the start cell and the start inside
     it depend only on the pose and on the octant of the beam, so they come from small
@@ -543,58 +563,81 @@ def _fan_frames(
     ])  # fmt: skip
     # per beam
     ct, st = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
-    dx = ct * ca - st * sa
-    dy = st * ca + ct * sa
+    dx = ct * ca
+    dx -= st * sa
+    dy = st * ca
+    dy += ct * sa
     ax, ay = np.abs(dx), np.abs(dy)
     code = (ay > ax).astype(np.intp)
     code <<= 2
     code += 2 * (dx < 0)
     code += dy < 0
     at = code + 8 * np.arange(m)[:, None]
-    state = np.empty((_STATE_ROWS, m, k))
-    ray, a, d, s, base, w, go, a_lim = state
-    ray[:] = first_ray[:, None] + np.arange(k)
-    tables[0].take(at, out=a)
+    state = out.reshape(_STATE_ROWS, m, k)
+    ray, d, s, oc, w, go, lim, tie = state
+    np.add(first_ray[:, None], np.arange(k), out=ray)
+    a = tables[0].take(at)
     tables[1].take(at, out=d)
-    tables[2].take(at, out=base)
+    tables[2].take(at, out=oc)
     widths.take(code, out=w)
     d_major = np.maximum(ax, ay)
     d_minor = np.minimum(ax, ay, out=ay)
     inv = np.divide(1.0, d_major, out=ax)
     np.multiply(d_minor, inv, out=s)
+    d += a * s  # D at the start of the start column (the ray extended backwards)
+    # A where the ray leaves the map across its far edge along B, along A, or ends at z_max
+    a_lim = tables[4].take(at)
+    a_lim -= 1.0
+    a_lim += d
     with np.errstate(divide="ignore"):
-        t_lim = tables[4].take(at)  # leaves the map across its far edge along B ...
-        t_lim -= 1.0
-        t_lim += d
-        t_lim /= d_minor
-    edge = tables[3].take(at)  # ... or along A
-    edge -= a
-    edge *= inv
-    np.minimum(t_lim, edge, out=t_lim)
-    np.minimum(t_lim, z_cells, out=t_lim)
-    np.multiply(t_lim, d_major, out=a_lim)
-    a_lim += a
-    if skip_empty:  # slope class c: slopes <= 1/m_c - margin (0: none, no jump)
-        for bound in _CLASS_BOUNDS:
-            np.add(code, 8, out=code, where=s <= bound)
-        _jump_offsets(size).take(code, out=go)
-    else:
-        _jump_offsets(size).take(code, out=go)
-    state = state.reshape(_STATE_ROWS, m * k)
-    return state, [ray.ravel().astype(np.intp), state[1].copy(), 0.0, inv.ravel(), t_lim.ravel()]
+        a_lim /= s
+    np.minimum(a_lim, tables[3].take(at), out=a_lim)
+    d_major *= z_cells
+    d_major += a
+    np.minimum(a_lim, d_major, out=a_lim)
+    np.floor(a_lim, out=lim)
+    lim += oc
+    np.multiply(s, _TIE, out=tie)
+    if skip_empty:
+        code += _SLOPE_CLASS.take(((s + _SLOPE_MARGIN) * _SLOPE_BINS).astype(np.intp))
+    _jump_offsets(size).take(code, out=go)
+    ob = oc.ravel().copy()
+    return [ray.ravel().astype(np.intp), a.ravel(), ob, 0.0, inv.ravel(), a_lim.ravel()]
 
 
 # octant of the code 4 y_major + 2 (dx < 0) + (dy < 0): for y-major beams y is the major axis
 _OCTANT = np.array([0, 1, 2, 3, 4, 6, 5, 7], dtype=np.intp)
-# the slope class of slope s is the number of these bounds >= s
-_CLASS_BOUNDS = np.array(sorted(1.0 / m - _SLOPE_MARGIN for m in _SLOPE_CLASSES))
 
 
+def _slope_classes() -> np.ndarray:
+    """``8 (q + 1)`` for the narrowest cone ``q`` of ``_SLOPE_CLASSES`` that holds every
+    slope ``s`` of the bin ``b = floor((s + _SLOPE_MARGIN) _SLOPE_BINS)`` at least
+    ``_SLOPE_MARGIN`` inside (a cone starting at slope 0 holds 0), ``0`` if none does;
+    bins ``0 .. _SLOPE_BINS`` (the bins end ``_SLOPE_MARGIN`` below multiples of
+    ``1 / _SLOPE_BINS``, so that all slopes up to ``1 - _SLOPE_MARGIN`` have a cone)."""
+    lo = np.arange(_SLOPE_BINS + 1) / _SLOPE_BINS - _SLOPE_MARGIN
+    hi = lo + 1.0 / _SLOPE_BINS
+    out = np.zeros(lo.size, dtype=np.uint8)
+    width = np.full(lo.size, np.inf)
+    for q, (m, c) in enumerate(_SLOPE_CLASSES):
+        inside = (hi <= (c + 1) / m - _SLOPE_MARGIN) & ((c == 0) | (lo >= c / m + _SLOPE_MARGIN))
+        better = inside & (1.0 / m < width)
+        out[better] = 8 * (q + 1)
+        width[better] = 1.0 / m
+    return out
+
+
+_SLOPE_CLASS = _slope_classes()
+
+
+@lru_cache(maxsize=16)
 def _jump_offsets(size: int) -> np.ndarray:
-    """Jump-table offset for slope class ``c`` (0: none, the block of zeros) and a beam of
-    direction code ``d`` (octant ``_OCTANT[d]``), at ``8 c + d``."""
+    """Jump-table offset for cone ``q`` (``8 (q + 1)``; 0: none, the block of zeros) and a
+    beam of direction code ``d`` (octant ``_OCTANT[d]``), at ``8 (q + 1) + d``."""
     blocks = [np.full(8, (1 + 8 * q) * float(size)) for q in range(len(_SLOPE_CLASSES))]
-    return np.concatenate([_OCTANT * -float(size), *blocks])
+    out = np.concatenate([_OCTANT * -float(size), *blocks])
+    out.flags.writeable = False
+    return out
 
 
 def _beam_frames(
@@ -615,15 +658,18 @@ def _beam_frames(
     origin at the corner of that cell where the octant's cone starts, the ray is
     ``A(t) = A_s + (t - t_in) |d_major|``, ``B(t) = B_s + (t - t_in) |d_minor|`` (cells), a
     line of slope ``s = |d_minor| / |d_major|`` in ``[0, 1]`` that starts at ``(A_s, B_s)``
-    in ``[0, 1)^2``. Instead of ``B`` the state holds ``D = 1 - B``, the distance to the
-    first row line ahead less the rows crossed: the row is ``1 - ceil(D)``, and a start just
-    below a row line keeps its exact distance to it (no rounding to the line). The cell
-    holding ``(A, B)`` is ``ob + floor(A) + W (1 - ceil(D))`` in the occupancy table and
-    ``+ go`` in the jump table.
+    in ``[0, 1)^2``. The traversal moves from column start to column start, so the state
+    begins at ``A = 0``, on the line extended backwards (``B = B_s - A_s s``, possibly
+    below the start row; the traversal never looks below it and clips a hit in the start
+    cell to ``A_s``). Instead of ``B`` the state holds ``D = 1 - B``, the distance to the
+    first row line ahead less the rows crossed: the row is ``1 - ceil(D)``. The state holds
+    ``oc = ob + A`` (``ob``: the start cell's index in the occupancy table), so that the
+    cell of a column start is ``oc + W (1 - ceil(D))``, and ``+ go`` in the jump table.
 
-    Returns the traversal state, an array ``(_STATE_ROWS, n)`` with the rows ``ray, A, D,
-    s, ob, W, go, A_lim`` (``A_lim`` where the map or ``z_max`` ends the ray), and
-    ``[ray, A_s, t_in, 1/|d_major|, t_lim]`` for the hit parameters.
+    Returns the traversal state, an array ``(_STATE_ROWS, n)`` with the rows ``ray, D, s,
+    oc, W, go, L, tie`` (``L = ob + floor(A_lim)``, the last column, where the map or
+    ``z_max`` ends the ray at ``A_lim``; ``tie = s _TIE``), and ``[ray, A_s, ob, t_in,
+    1/|d_major|, A_lim]`` for the hit parameters.
     """
     rows, cols = g.shape
     p = _PAD
@@ -668,48 +714,98 @@ def _beam_frames(
     a_lim = t_lim - t_in
     a_lim *= d_major
     a_lim += a
-    go = octant * -size  # the block of zeros: no jump
+    lim = np.floor(a_lim)
+    lim += ob
+    d += a * s  # at the start of the start column (the ray extended backwards)
+    code = 4 * y_major + 2 * neg_x + neg_y
     if skip_empty:
-        for q, m in enumerate(_SLOPE_CLASSES):
-            go[s <= 1.0 / m - _SLOPE_MARGIN] = (1 + 8 * q) * size
+        code += _SLOPE_CLASS.take(((s + _SLOPE_MARGIN) * _SLOPE_BINS).astype(np.intp))
+    go = _jump_offsets(size).take(code)
     state = np.empty((_STATE_ROWS, ray.size))
-    for row, value in enumerate((ray, a, d, s, ob, w, go, a_lim)):
+    for row, value in enumerate((ray, d, s, ob, w, go, lim, s * _TIE)):
         state[row] = value
-    return state, [ray, a, t_in, inv, t_lim]
+    return state, [ray, a, ob, t_in, inv, a_lim]
 
 
-class _RayQueue:
-    """Rays waiting to be traced, taken block by block from an iterator of ``_beam_frames``."""
+class _Tracer:
+    """The traversal of :func:`_traverse`: the tables, the hits found so far and the step."""
 
-    def __init__(self, blocks: Iterator[tuple[np.ndarray, list[Any]]]) -> None:
-        self.blocks = blocks
-        self.kept: list[list[Any]] = []  # the second part of every block
-        self.state = np.empty((_STATE_ROWS, 0))
-        self.at = 0
-        self.steep = False  # whether a ray with slope > 1 - _SLOPE_MARGIN was taken
+    def __init__(self, g: OccupancyGrid, n_rays: int) -> None:
+        self.occupied, self.jump = g._octant_tables
+        self.hit_oc = np.full(n_rays, np.nan)  # oc of the column of the first hit ...
+        self.hit_frac = np.empty(n_rays)  # ... and A in that column, in [0, 1]
 
-    def take(self, k: int) -> np.ndarray | None:
-        """The state ``(_STATE_ROWS, <= k)`` of up to ``k`` more rays (``None``: none left).
+    def advance(self, state: np.ndarray, steep: bool) -> np.ndarray:
+        """One jump and one exact step of every ray of ``state`` (changed in place).
 
-        Possibly a view of the queue's block: copy it before changing it.
+        Every ray is at the start of a column. It jumps ``F`` columns, the entry of its
+        cell (the row where it starts the column, one row lower within the tie of a
+        corner) in its cone's jump table (0: no jump), at most to its last column. The
+        exact step then checks the cells of that column that the ray can touch: the entry
+        cell, taken one row lower within the tie of a corner (never below the row it
+        starts in), and the cell where it ends the column, one row higher within the tie
+        of a corner (and, if ``steep``, for a diagonal ray the cell between them); a ray
+        that touches none of them moves to the start of the next column. Returns whether
+        each ray is done: it hit (recorded) or passed its last column.
         """
-        parts = []
-        while k > 0:
-            if self.at == self.state.shape[1]:
-                block = next(self.blocks, None)
-                if block is None:
-                    break
-                self.state, extra = block
-                self.kept.append(extra)
-                self.at = 0
-                self.steep = self.steep or bool(np.any(self.state[3] > 1.0 - _SLOPE_MARGIN))
-            stop = min(self.at + k, self.state.shape[1])
-            parts.append(self.state[:, self.at : stop])
-            k -= stop - self.at
-            self.at = stop
-        if not parts:
-            return None
-        return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)
+        ray, d, s, oc, w, go, lim, tie = state
+        occupied = self.occupied
+        r0 = d + tie  # the row (relative; it is 1 - ceil(D)), lower within the tie
+        np.ceil(r0, out=r0)
+        np.subtract(1.0, r0, out=r0)
+        r0 *= w
+        r0 += oc
+        r0 += go
+        j = self.jump.take(r0.astype(np.intp))
+        step = lim - oc
+        np.minimum(step, j, out=step)
+        oc += step
+        step *= s
+        d -= step
+        # the exact step
+        r0 = d + tie  # the entry row ...
+        np.ceil(r0, out=r0)
+        np.subtract(1.0, r0, out=r0)
+        np.maximum(r0, 0.0, out=r0)  # ... never below the row line the ray starts on
+        d1 = d - s  # D at the end of the column
+        r1 = d1 - tie  # the row at the end of the column
+        np.ceil(r1, out=r1)
+        np.subtract(1.0, r1, out=r1)
+        c0 = r0 * w
+        c0 += oc
+        c1 = r1 * w
+        c1 += oc
+        o0 = occupied.take(c0.astype(np.intp))
+        hit = occupied.take(c1.astype(np.intp))
+        hit |= o0
+        om = None
+        if steep and np.any(s > 1.0 - _SLOPE_MARGIN):  # three cells of one column
+            mid = np.minimum(r1 - r0, 1.0)
+            mid *= w
+            mid += c0
+            om = occupied.take(mid.astype(np.intp))
+            hit |= om
+        h = np.flatnonzero(hit)
+        if h.size:
+            # the row of the first occupied cell if the ray enters it across a row line
+            # (at the crossing, within the column), -inf if it is the entry cell
+            r = r1.take(h)
+            if om is not None:
+                np.copyto(r, r0.take(h) + 1.0, where=om.take(h))
+            r[o0.take(h)] = -np.inf
+            r -= 1.0  # A in the column where the ray reaches that row
+            r += d.take(h)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                r /= s.take(h)
+            np.minimum(np.maximum(r, 0.0, out=r), 1.0, out=r)
+            rh = ray.take(h).astype(np.intp)
+            self.hit_oc[rh] = oc.take(h)
+            self.hit_frac[rh] = r
+        oc += 1.0  # to the start of the next column
+        d[:] = d1
+        done = oc > lim
+        done |= hit
+        return done
 
 
 def _traverse(
@@ -717,112 +813,37 @@ def _traverse(
 ) -> np.ndarray:
     """Trace the rays of ``blocks``; the parameter (cells) of every ray's hit, or ``inf``.
 
-    Up to ``_IN_FLIGHT`` rays are traced together (the columns of ``state``, its rows as
-    in :func:`_beam_frames`); a ray that is done makes room for the next one of the queue.
-    Every iteration moves each ray either by a jump (its cell's entry in the jump table is
-    ``> 0``) or by one exact step: the cells of the rest of its column (the entry cell,
-    the cell above it if the ray crosses a row line, one more for a diagonal ray) and the
-    next column's entry cell, corners with tolerance.
+    The rays of a block (the columns of its state, the rows as in :func:`_beam_frames`)
+    are traced together. Every iteration moves each ray by one exact step through its
+    column and then by a jump (:meth:`_Tracer.advance`), so that between iterations
+    every ray is at the start of a column; the rays that are done leave the block.
     """
-    occupied, jump = g._octant_tables
-    hit_a = np.full(n_rays, np.nan)  # A where the ray enters its first occupied cell
-    queue = _RayQueue(blocks)
-    state = queue.take(_IN_FLIGHT)
-    if state is not None:
-        state = state.copy()
-    steep = 1.0 - _SLOPE_MARGIN
-    while state is not None:
-        a, d, s, a_lim = state[1], state[2], state[3], state[7]
-        cell = np.ceil(d)  # the row is 1 - ceil(D), exact also when D is tiny
-        np.subtract(1.0, cell, out=cell)
-        cell *= state[5]
-        cell += state[4]
-        cell += np.floor(a)  # the cell in the occupancy table ...
-        j = jump.take((cell + state[6]).astype(np.intp))  # ... and in the jump table
-        ex = np.flatnonzero(j == 0)
-        x = state[:4].take(ex, axis=1)  # ray, A, D, s before the step
-        step = j - _JUMP_MARGIN
-        a += step
-        step *= s
-        d -= step
-        hit = None
-        if ex.size:
-            xa, xd, xs, xw = x[1], x[2], x[3], state[5].take(ex)
-            lo_cell = cell.take(ex)
-            x_end = np.floor(xa)
-            x_end += 1.0  # A at the end of the column
-            d1 = x_end - xa
-            d1 *= xs
-            np.subtract(xd, d1, out=d1)
-            tol = xs * _TIE
-            lo = np.ceil(xd)  # 1 - the entry row; then the exit row and the next entry row
-            np.subtract(1.0, lo, out=lo)
-            up = np.empty((2, ex.size))
-            np.ceil(d1 - tol, out=up[0])
-            np.ceil(d1 + tol, out=up[1])
-            np.subtract(1.0, up, out=up)
-            np.maximum(up[1], 0.0, out=up[1])  # the row line the ray starts on is not crossed
-            up -= lo
-            cells = up * xw
-            cells[1] += 1.0
-            cells += lo_cell
-            occ2 = occupied.take(cells.astype(np.intp))
-            occ = occupied.take(lo_cell.astype(np.intp))
-            o_lo = occ.copy()
-            occ |= occ2[0]
-            occ |= occ2[1]
-            o_mid = None
-            if queue.steep and np.any(xs > steep):  # a diagonal ray: three cells of a column
-                mid = np.minimum(up[0], 1.0)
-                o_mid = occupied.take((mid * xw + lo_cell).astype(np.intp))
-                occ |= o_mid
-            a[ex] = x_end
-            d[ex] = d1
-            if occ.any():
-                # where the ray enters its first occupied cell, the latest candidate first:
-                # the next column's entry cell, one entered across a row line (at that
-                # crossing, within the column), the entry cell
-                at = x_end.copy()
-                crossing = [(up[0], occ2[0])] if o_mid is None else [(up[0], occ2[0]), (mid, o_mid)]
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    for rise, o_r in crossing:
-                        cross = rise + lo  # the row line crossed: B = 1 - D
-                        cross -= 1.0
-                        cross += xd
-                        cross /= xs
-                        cross += xa
-                        np.minimum(np.maximum(cross, xa, out=cross), x_end, out=cross)
-                        o_r &= rise > 0.0
-                        np.copyto(at, cross, where=o_r)
-                np.copyto(at, xa, where=o_lo)
-                h = np.flatnonzero(occ)
-                hit = ex.take(h)
-                hit_a[x[0].take(h).astype(np.intp)] = at.take(h)
-        done = a >= a_lim
-        if hit is not None:
-            done[hit] = True
-        d = np.flatnonzero(done)
-        if d.size:
-            new = queue.take(d.size)
-            k = 0 if new is None else new.shape[1]
-            if k:
-                dk = d[:k]
-                for x, y in zip(state, new, strict=True):  # row by row: faster than [:, dk]
-                    x[dk] = y
-            if k < d.size:
-                if k == 0 and d.size == state.shape[1]:
-                    break
-                keep = np.ones(state.shape[1], dtype=bool)
-                keep[d[k:]] = False
-                state = state.take(np.flatnonzero(keep), axis=1)
+    tracer = _Tracer(g, n_rays)
+    kept = []
+    state = np.empty((_STATE_ROWS, 0))
+    steep = False  # whether a ray with slope > 1 - _SLOPE_MARGIN was taken
+    for block, parts in itertools.chain(blocks, [(None, [])]):
+        if block is not None:
+            kept.extend(parts)
+            steep = steep or bool(np.any(block[2] > 1.0 - _SLOPE_MARGIN))
+            state = np.concatenate([state, block], axis=1) if state.shape[1] else block
+        # the few slow rays of a block wait for the next one (fewer, fuller iterations)
+        while state.shape[1] > (_BLOCK // 8 if block is not None else 0):
+            done = tracer.advance(state, steep)
+            if done.any():
+                state = state.take(np.flatnonzero(~done), axis=1)
     hit_t = np.full(n_rays, np.inf)
-    for ray, a_s, t_in, inv, t_lim in queue.kept:
-        t = hit_a.take(ray)  # NaN: no hit
-        t -= a_s
-        t *= inv
-        t += t_in
-        found = np.flatnonzero(t < t_lim)  # not past the map's edge or z_max
-        hit_t[ray.take(found)] = t.take(found)
+    for ray, a_s, ob, t_in, inv, a_lim in kept:
+        a = tracer.hit_oc.take(ray)  # NaN: no hit
+        a -= ob  # A from the start of the start column
+        a += tracer.hit_frac.take(ray)
+        found = np.flatnonzero(a < a_lim)  # not past the map's edge or z_max
+        a = a.take(found)
+        a -= a_s.take(found)  # negative only for a hit in the start cell, where the ray starts
+        np.maximum(a, 0.0, out=a)
+        a *= inv.take(found)
+        a += t_in if np.isscalar(t_in) else t_in.take(found)
+        hit_t[ray.take(found)] = a
     return hit_t
 
 
@@ -862,19 +883,21 @@ def ray_cast(
       not crossed; touching a cell only where the beam leaves the map (at a corner on
       the map's edge) may count as a hit or not.
 
-    All beams are traced at once with numpy, a few thousand at a time (a beam that is
-    done makes room for the next one). Each beam is traced in the frame of its octant
-    of directions, where it moves along growing columns ("major" axis) with a slope in
+    All beams are traced at once with numpy, tens of thousands at a time (a beam that
+    is done leaves the batch). Each beam is traced in the frame of its octant of
+    directions, where it moves along growing columns ("major" axis) with a slope in
     ``[0, 1]``, so that it touches one or two cells of a column (three for an exact
-    diagonal): an *exact step* checks the rest of the current column and the next
-    column's entry cell in one go. With ``skip_empty=True`` (default) a beam away from
-    obstacles *jumps* instead: a table gives, for every cell and octant, the number of
-    free columns of the cell's *cone*, the cells that a beam of the octant from any
-    point of the cell can touch (``_cone_free_runs``), for the whole octant and for the
-    narrower cones of slopes ``<= 1/2`` and ``<= 1/4``. No occupied cell (not even a
+    diagonal): an *exact step* checks the cells of one column in one go. With
+    ``skip_empty=True`` (default) a beam first *jumps* at every column start: a table
+    gives, for every cell and octant, the number of free columns of the cell's *cone*,
+    the cells that a beam of the octant starting the column in that cell can touch
+    (``_cone_free_runs``), for cones of slopes ``[c/m, (c + 1)/m]`` (``m`` = 1, 2, 4); a
+    beam uses the narrowest cone that holds its slope. No occupied cell (not even a
     touched corner) is skipped, so the result is the same as with exact steps only, up
-    to rounding, but open space costs a jump or two instead of one step per column.
-    The tables are computed on the first call for a grid and kept with it.
+    to rounding, but open space costs a jump instead of one step per column: in a
+    building, a beam from a free pose takes two iterations on average, a jump to the
+    wall and the exact step that hits it. The tables are computed on the first call for
+    a grid and kept with it (about 0.2 s for 500 x 500 cells).
     ``skip_empty=False`` traces with exact steps only (for comparison).
 
     Parameters

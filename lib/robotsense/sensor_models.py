@@ -596,6 +596,12 @@ def _scan_log_likelihood(z: np.ndarray, ze: np.ndarray, p: BeamParams) -> np.nda
     q = ze - z
     q *= q
     q *= -0.5 / (s * s)
+    low = float(floor.min())
+    if low > 0.0:
+        # e^q below e^-60 of the floor cannot change floor + ...: cut q there (exp is
+        # slow for the huge negative q of readings far from z*)
+        cut = math.log(low) - math.log(2.0 * float(hit_scale.max()) + 1e-300) - 60.0
+        np.maximum(q, max(cut, -745.0), out=q)
     np.exp(q, out=q)
     q *= hit_scale
     near = ze < _PHI_ONE * s
@@ -605,10 +611,14 @@ def _scan_log_likelihood(z: np.ndarray, ze: np.ndarray, p: BeamParams) -> np.nda
         q[near] /= special.ndtr((zm - zn) / s) - special.ndtr(-zn / s)
     if p.w_short:
         # w_short lam e^(-lam z) / (1 - e^(-lam z*)) on [0, z*]
-        den = ze * -lam
-        np.expm1(den, out=den)
+        x = ze * -lam
+        den = np.exp(x)
+        np.subtract(1.0, den, out=den)
+        small = x > -1e-3  # 1 - e^(-x) loses digits: expm1 there (rare)
+        if small.any():
+            den[small] = -np.expm1(x[small])
         with np.errstate(divide="ignore", invalid="ignore"):
-            np.divide(-p.w_short * lam * np.exp(-lam * z), den, out=den)
+            np.divide(p.w_short * lam * np.exp(-lam * z), den, out=den)
         mask = z <= ze
         mask &= ze > 0
         np.add(q, den, out=q, where=mask)

@@ -47,7 +47,7 @@ __all__ = [
 # Ray-traversal constants (in cell units).
 _TIE = 1e-9  # crossings closer than this (major axis) are one crossing of a cell corner
 # cones of the jump tables: (m, c), slopes in [c/m, (c + 1)/m] within an octant
-_SLOPE_CLASSES = ((1, 0), (2, 0), (2, 1), (4, 0), (4, 1), (4, 2), (4, 3))
+_SLOPE_CLASSES = ((1, 0), (2, 0), (2, 1), *((4, c) for c in range(4)), *((8, c) for c in range(8)))
 _SLOPE_MARGIN = 1e-6  # a beam uses a cone only if its slope is this far inside (but 0 is in)
 _SLOPE_BINS = 1 << 12  # the cone of a slope s is looked up by floor(s * _SLOPE_BINS)
 _PAD = 3  # free cells around every octant table (a step looks at most 2 cells ahead)
@@ -488,12 +488,25 @@ def _beam_blocks(
         ins = np.flatnonzero(inside)
         if ins.size:
             state = np.empty((_STATE_ROWS, ins.size * k))
+            tables, widths = _pose_tables(g, block[ins])
             parts = []
             for i0 in range(0, ins.size, per):
-                pick = ins[i0 : i0 + per]
-                out = state[:, i0 * k : (i0 + pick.size) * k]
+                i1 = min(i0 + per, ins.size)
+                pick = ins[i0:i1]
+                out = state[:, i0 * k : i1 * k]
                 parts.append(
-                    _fan_frames(g, block[pick], first[pick], ca, sa, z_cells, skip_empty, out)
+                    _fan_frames(
+                        g,
+                        block[pick],
+                        tables[:, i0:i1],
+                        widths,
+                        first[pick],
+                        ca,
+                        sa,
+                        z_cells,
+                        skip_empty,
+                        out,
+                    )  # fmt: skip
                 )
             yield state, parts
         if ins.size < inside.size:
@@ -511,27 +524,17 @@ def _beam_blocks(
                 yield state, [extra]
 
 
-def _fan_frames(
-    g: OccupancyGrid,
-    poses: np.ndarray,
-    first_ray: np.ndarray,
-    ca: np.ndarray,
-    sa: np.ndarray,
-    z_cells: float,
-    skip_empty: bool,
-    out: np.ndarray,
-) -> list[Any]:
-    """:func:`_beam_frames` for all beams of poses inside the map, the state into ``out``.
+def _pose_tables(g: OccupancyGrid, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per pose (inside the map) and direction code of a beam, for :func:`_fan_frames`.
 
-    The same state, computed per pose where it can: the start cell and the start inside
-    it depend only on the pose and on the octant of the beam, so they come from small
-    tables ``(pose, octant)``; the ray ends at the far edge of the map along its major or
-    its minor axis, or at ``z_max``. ``first_ray`` is the index of beam 0 of every pose.
+    The start cell and the start inside it depend only on the pose and on the octant of
+    the beam. Returns ``tables`` ``(5, m, 8)``: ``A_s``, ``D_s``, ``ob`` and the distances
+    (cells) from the start cell to the far edges of the map along A and along B, for the
+    direction code ``4 y_major + 2 (dx < 0) + (dy < 0)``; and the row widths ``W`` ``(8,)``.
     """
     rows, cols = g.shape
     p = _PAD
     size = (rows + 2 * p) * (cols + 2 * p)
-    m, k = poses.shape[0], ca.size
     # per axis (x, y), pose and direction (+, -): the start cell in the turned grid and
     # the start inside it; on a cell boundary, moving towards -, the cell below it
     uv = (poses[:, :2] - np.asarray(g.origin)) / g.resolution  # as world_to_cell
@@ -546,7 +549,6 @@ def _fan_frames(
     cells = np.stack([cell, n_axis - 1.0 - (cell - on_line)], axis=-1)  # (m, axis, sign)
     starts = np.stack([uv - cell, back], axis=-1)  # from the near edge (A_s)
     fars = np.stack([ahead, frac], axis=-1)  # to the far edge (D_s)
-    # columns: the code 4 y_major + 2 (dx < 0) + (dy < 0) of the beam's direction
     code = np.arange(8)
     y_major, neg_x, neg_y = code // 4, (code // 2) % 2, code % 2
     neg_major = np.where(y_major, neg_y, neg_x)
@@ -561,6 +563,30 @@ def _fan_frames(
         n_major - a_cell,  # the far edge of the map along A ...
         n_minor - b_cell,  # ... and along B
     ])  # fmt: skip
+    return tables, widths
+
+
+def _fan_frames(
+    g: OccupancyGrid,
+    poses: np.ndarray,
+    tables: np.ndarray,
+    widths: np.ndarray,
+    first_ray: np.ndarray,
+    ca: np.ndarray,
+    sa: np.ndarray,
+    z_cells: float,
+    skip_empty: bool,
+    out: np.ndarray,
+) -> list[Any]:
+    """:func:`_beam_frames` for all beams of poses inside the map, the state into ``out``.
+
+    The same state, computed per pose where it can (``tables, widths`` of
+    :func:`_pose_tables`); the ray ends at the far edge of the map along its major or its
+    minor axis, or at ``z_max``. ``first_ray`` is the index of beam 0 of every pose.
+    """
+    rows, cols = g.shape
+    size = (rows + 2 * _PAD) * (cols + 2 * _PAD)
+    m, k = poses.shape[0], ca.size
     # per beam
     ct, st = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
     dx = ct * ca
@@ -568,11 +594,13 @@ def _fan_frames(
     dy = st * ca
     dy += ct * sa
     ax, ay = np.abs(dx), np.abs(dy)
-    code = (ay > ax).astype(np.intp)
+    code = np.greater(ay, ax).view(np.uint8)  # 4 y_major + 2 (dx < 0) + (dy < 0)
     code <<= 2
-    code += 2 * (dx < 0)
-    code += dy < 0
-    at = code + 8 * np.arange(m)[:, None]
+    neg = np.less(dx, 0.0).view(np.uint8)
+    neg <<= 1
+    code |= neg
+    code |= np.less(dy, 0.0).view(np.uint8)
+    at = np.arange(0, 8 * m, 8)[:, None] + code
     state = out.reshape(_STATE_ROWS, m, k)
     ray, d, s, oc, w, go, lim, tie = state
     np.add(first_ray[:, None], np.arange(k), out=ray)
@@ -834,16 +862,24 @@ def _traverse(
                 state = state.take(np.flatnonzero(~done), axis=1)
     hit_t = np.full(n_rays, np.inf)
     for ray, a_s, ob, t_in, inv, a_lim in kept:
-        a = tracer.hit_oc.take(ray)  # NaN: no hit
-        a -= ob  # A from the start of the start column
-        a += tracer.hit_frac.take(ray)
-        found = np.flatnonzero(a < a_lim)  # not past the map's edge or z_max
-        a = a.take(found)
-        a -= a_s.take(found)  # negative only for a hit in the start cell, where the ray starts
+        if ray.size and ray[-1] - ray[0] == ray.size - 1:  # a range of rays (all of a fan)
+            at: Any = slice(ray[0], ray[-1] + 1)
+            a = tracer.hit_oc[at] - ob  # NaN: no hit
+            a += tracer.hit_frac[at]
+        else:
+            at = ray
+            a = tracer.hit_oc.take(ray)
+            a -= ob
+            a += tracer.hit_frac.take(ray)
+        found = a < a_lim  # not past the map's edge or z_max
+        a -= a_s  # negative only for a hit in the start cell, where the ray starts
         np.maximum(a, 0.0, out=a)
-        a *= inv.take(found)
-        a += t_in if np.isscalar(t_in) else t_in.take(found)
-        hit_t[ray.take(found)] = a
+        a *= inv
+        a += t_in
+        if isinstance(at, slice):
+            np.copyto(hit_t[at], a, where=found)
+        else:
+            hit_t[ray[found]] = a[found]
     return hit_t
 
 

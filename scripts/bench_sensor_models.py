@@ -20,8 +20,9 @@ simulated at one more such pose with 2 cm noise; ``z_max = 30 m``. Rows:
    two medians. Target: >= 50x. For information, also ``ray_cast`` alone and with
    ``skip_empty=False`` (exact steps only, no jumps through empty space).
 2. ``likelihood_field_model`` for the same poses and scan (the distance field is computed
-   once beforehand, timed separately), against the beam model (target >= 10x) and a
-   per-beam Python loop (target >= 100x).
+   once beforehand, and the grid's levels of it on the first call: both timed
+   separately), against the beam model (target >= 10x) and a per-beam Python loop
+   (target >= 100x).
 3. ``scan_match`` on Killian Court (``datasets.load_killian()``):
 
    - one pair of consecutive scans (``i`` and ``i + 1``, ``--pair``), guess = the
@@ -275,6 +276,13 @@ def main() -> None:
     )
     field = distance_field(g)
     row("distance_field (once per map, new grid)", t_field)
+
+    def levels() -> None:  # what the first likelihood_field_model on a new grid computes
+        fresh = OccupancyGrid(g.occupied, g.resolution, g.origin)
+        fresh._field_levels  # noqa: B018
+
+    row("levels of the field (once per grid, on its first call)", median_time(levels, 3))
+    likelihood_field_model(scan, poses, ANGLES, field, g, FIELD)  # warm: levels cached
     t_lf = median_time(lambda: likelihood_field_model(scan, poses, ANGLES, field, g, FIELD), reps)
     r_beam = t_beam / t_lf
     row(

@@ -302,6 +302,60 @@ def test_likelihood_field_equals_brute_force_on_small_maps(rng):
         np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12)
 
 
+def brute_force_with_field(scan, pose, angles, field, grid, pr):
+    """Table 6.3 with a given field (m), log of every beam's factor summed."""
+    x, y, th = pose
+    total = 0.0
+    for z, a in zip(scan, angles, strict=True):
+        if z >= pr.z_max:
+            continue
+        cell = grid.world_to_cell([x + z * math.cos(th + a), y + z * math.sin(th + a)])
+        q = pr.w_rand / pr.z_max
+        if grid.in_bounds(cell):
+            q += pr.w_hit * prob_normal(field[cell[0], cell[1]], pr.sigma_hit**2)
+        total += math.log(q) if q > 0 else -math.inf
+    return total
+
+
+@pytest.mark.parametrize("n_poses", [2, 60])  # few end points, and more than a quarter of the cells
+@pytest.mark.parametrize("which", ["grid's own", "another"])
+def test_likelihood_field_every_way_of_computing_it_agrees_with_the_formula(rng, n_poses, which):
+    # the grid's own field (looked up by levels) and any other field (computed per end
+    # point, through a bordered table when the end points are many); one scan per pose
+    # with max-range beams, so that the products of the factors skip them
+    occ = rng.random((30, 40)) < 0.05
+    g = OccupancyGrid(occ, 0.1, (0.3, -0.2))
+    field = distance_field(g)
+    if which == "another":
+        field = field * 1.3 + rng.uniform(0, 0.1, field.shape)
+    pr = LikelihoodFieldParams(4.0, 0.2, 0.7, 0.3)
+    angles = np.linspace(-2.0, 2.0, 37)
+    poses = np.column_stack(
+        [rng.uniform(0, 3.8, n_poses), rng.uniform(-0.3, 2.4, n_poses), rng.uniform(-3, 3, n_poses)]
+    )
+    scans = rng.uniform(0, 5.0, (n_poses, angles.size))  # some >= z_max, some off the map
+    out = likelihood_field_model(scans, poses, angles, field, g, pr)
+    ref = [brute_force_with_field(scans[i], poses[i], angles, field, g, pr) for i in range(n_poses)]
+    np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12)
+    # and one scan for all poses
+    out = likelihood_field_model(scans[0], poses, angles, field, g, pr)
+    ref = [brute_force_with_field(scans[0], poses[i], angles, field, g, pr) for i in range(n_poses)]
+    np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12)
+
+
+def test_likelihood_field_without_random_part_is_minus_infinity_far_from_obstacles():
+    # w_rand = 0: an end point far from every obstacle has likelihood 0 (no products,
+    # no cut distances that would make it tiny but positive)
+    occ = np.zeros((40, 40), dtype=bool)
+    occ[0, 0] = True
+    g = OccupancyGrid(occ, 0.1, (0.0, 0.0))
+    pr = LikelihoodFieldParams(10.0, 0.1, 1.0, 0.0)
+    far = likelihood_field_model([3.0, 0.1], [3.5, 3.5, 0.0], [0.0, 0.0], distance_field(g), g, pr)
+    assert far == -math.inf
+    near = likelihood_field_model([0.1], [0.05, 0.15, 0.0], [0.0], distance_field(g), g, pr)
+    assert math.isfinite(near)
+
+
 def test_likelihood_field_one_scan_per_pose_and_shapes(rng):
     g = room()
     field = distance_field(g)

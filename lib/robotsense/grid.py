@@ -303,6 +303,25 @@ class OccupancyGrid:
         return out
 
     @cached_property
+    def _field_levels(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The distance field by levels, for the likelihood field (private).
+
+        Returns ``(field, levels, index)``: the field of :func:`distance_field` (m,
+        read-only), its distinct values (m, sorted) and, for every cell of the map padded
+        with one cell on every side, the index of its level (``levels.size`` on the
+        border: outside the map).
+        """
+        field = self.clearance * self.resolution
+        field.flags.writeable = False
+        levels, inverse = np.unique(field, return_inverse=True)
+        rows, cols = self.shape
+        index = np.full((rows + 2, cols + 2), levels.size, dtype=np.int32)
+        index[1:-1, 1:-1] = inverse.reshape(self.shape)
+        levels.flags.writeable = False
+        index.flags.writeable = False
+        return field, levels, index
+
+    @cached_property
     def _octant_tables(self) -> tuple[np.ndarray, np.ndarray]:
         """Flat tables of :func:`ray_cast`, one per octant of beam directions (private).
 

@@ -66,7 +66,7 @@ __all__ = [
 
 _WEIGHT_TOL = 1e-9
 _FAR_DIST = 1e100  # distance (m) that stands for "no obstacle" (outside the map, inf)
-_CHUNK = 16384  # beams per block in the likelihood field (keeps temporaries in cache)
+_CHUNK = 32768  # beams per block in the likelihood field (keeps temporaries in cache)
 
 
 def _scalar(x: Any, name: str) -> float:
@@ -861,6 +861,16 @@ def likelihood_field_model(
     (:math:`\mathcal N` is :func:`~robotsense.distributions.prob_normal`). End points
     outside the grid have no obstacle near them (only :math:`w_{rand}/z_{max}`).
 
+    How it is computed (the same numbers, faster): distances beyond the one where the
+    Gaussian part falls below :math:`e^{-60}` of the random part are cut there (the sum
+    cannot change); when ``w_rand > 0`` the factors of a pose are multiplied in groups
+    of up to 16 before the log (each lies in :math:`[w_{rand}/z_{max}, q_{max}]`, so a
+    group can neither underflow nor overflow); and with ``interpolation="nearest"`` and
+    the grid's own field (equal to :func:`~robotsense.grid.distance_field`, whose values
+    are :math:`\rho\sqrt{n}` for a few thousand integers :math:`n`), the mixture is
+    evaluated once per distinct distance and looked up per end point (the grid keeps
+    the cells' levels after the first call).
+
     Parameters
     ----------
     scan : array_like, shape (..., k)
@@ -919,11 +929,19 @@ def likelihood_field_model(
     gauss_scale = pr.w_hit / math.sqrt(2.0 * math.pi * var)
     gauss_exp = -0.5 / var
     floor_q = pr.w_rand / pr.z_max
-    if interpolation == "bilinear":
-        padded = _padded(f)
-        flat = padded.ravel()
+    # beyond d_cut the Gaussian part is below e^-60 of the random part: cutting the
+    # distances there changes no sum (and spares exp its slow path)
+    if floor_q > 0.0 and gauss_scale > 0.0:
+        d_cut = math.sqrt((math.log(gauss_scale / floor_q) + 60.0) / -gauss_exp)
+        d_cut = min(max(d_cut, 0.0), _FAR_DIST)
     else:
-        flat = f.ravel()
+        d_cut = _FAR_DIST
+    # factors per log (1: one log per beam); every factor is in [floor_q, q_max]
+    q_max = gauss_scale + floor_q
+    if floor_q > 0.0 and math.isfinite(q_max):
+        group = int(min(16.0, 600.0 / max(-math.log(floor_q), math.log(q_max), 1.0)))
+    else:
+        group = 1
 
     k = a.size
     poses = np.broadcast_to(x, lead + (3,)).reshape(-1, 3)
@@ -943,6 +961,31 @@ def likelihood_field_model(
         zs = np.broadcast_to(z, lead + (k,)).reshape(n, k)
         cb, sb = np.cos(a + off[2]), np.sin(a + off[2])
         per_pose = max(k, 1)
+    qtab = None
+    if interpolation == "bilinear":
+        flat = _padded(f).ravel()
+        width = cols
+    elif f is grid._field_levels[0] or np.array_equal(f, grid._field_levels[0]):
+        # the grid's own distance field: ln of the mixture once per distinct distance
+        # (a few thousand), then per end point the level of its cell (outside: d_cut)
+        _, levels, index = grid._field_levels
+        qtab = np.minimum(np.append(levels, d_cut), d_cut)
+        qtab *= qtab
+        qtab *= gauss_exp
+        np.exp(qtab, out=qtab)
+        qtab *= gauss_scale
+        qtab += floor_q
+        flat = index.ravel()
+        width = cols + 2
+    elif n * per_pose >= rows * cols // 4:
+        # many end points: a table with a border at d_cut, indices clipped into it
+        table = np.full((rows + 2, cols + 2), d_cut)
+        np.minimum(f, d_cut, out=table[1:-1, 1:-1])
+        flat = table.ravel()
+        width = cols + 2
+    else:
+        flat = f.ravel()
+        width = cols
     sensor = _compose(poses, np.array([off[0], off[1], 0.0]))
     X = (sensor[:, 0] - grid.origin[0]) / res
     Y = (sensor[:, 1] - grid.origin[1]) / res
@@ -969,7 +1012,18 @@ def likelihood_field_model(
             u, v = uv[:m], uv[m:]
             u += X[sl, None]
             v += Y[sl, None]
-        if interpolation == "nearest":
+        if interpolation == "nearest" and width == cols + 2:
+            np.floor(uv, out=uv)
+            np.clip(u, -1.0, float(cols), out=u)
+            np.clip(v, -1.0, float(rows), out=v)
+            v += 1.0
+            v *= width
+            v += u
+            v += 1.0
+            dist = flat.take(v.astype(np.intp))
+            if qtab is not None:
+                dist = qtab.take(dist)
+        elif interpolation == "nearest":
             np.floor(uv, out=uv)
             if uv.size and uv.min() >= 0 and u.max() < cols and v.max() < rows:
                 v *= cols
@@ -981,19 +1035,38 @@ def likelihood_field_model(
                 np.clip(v, 0, rows - 1, out=v)
                 v *= cols
                 v += u
-                dist = np.where(inside, flat.take(v.astype(np.intp)), _FAR_DIST)
-                np.minimum(dist, _FAR_DIST, out=dist)
+                dist = np.where(inside, flat.take(v.astype(np.intp)), d_cut)
+            np.minimum(dist, d_cut, out=dist)
         else:
             outside = (u < 0) | (u >= cols) | (v < 0) | (v >= rows)
             u += 1.0  # padded table: the map's cell (0, 0) is (1, 1)
             v += 1.0
             dist = _bilinear(flat, cols + 2, float(cols + 1), float(rows + 1), u, v)
-            dist[outside] = _FAR_DIST  # no obstacle near: only the random part
-        q = np.multiply(dist, dist, out=dist)
-        q *= gauss_exp
-        np.exp(q, out=q)
-        q *= gauss_scale
-        q += floor_q
+            dist[outside] = d_cut  # no obstacle near: only the random part
+            np.minimum(dist, d_cut, out=dist)
+        if qtab is None:
+            q = np.multiply(dist, dist, out=dist)
+            q *= gauss_exp
+            np.exp(q, out=q)
+            q *= gauss_scale
+            q += floor_q
+        else:
+            q = dist
+        if group > 1:
+            # products of up to `group` factors in [floor_q, q_max] neither underflow nor
+            # overflow: fold the row in halves (multiplying them) while that holds, then
+            # one log per product
+            if mask is not None:
+                np.copyto(q, 1.0, where=~mask)
+            w, factors = q.shape[1], 1
+            while w > 1 and 2 * factors <= group:
+                h = w // 2
+                q[:, :h] *= q[:, h : 2 * h]
+                if w % 2:
+                    q[:, h] = q[:, w - 1]
+                w, factors = h + w % 2, 2 * factors
+            out[sl] = np.log(q[:, :w]).sum(axis=1)
+            continue
         with np.errstate(divide="ignore"):
             np.log(q, out=q)
         if mask is not None:

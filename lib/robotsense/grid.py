@@ -946,13 +946,14 @@ def ray_cast(
     ``skip_empty=True`` (default) a beam first *jumps* at every column start: a table
     gives, for every cell and octant, the number of free columns of the cell's *cone*,
     the cells that a beam of the octant starting the column in that cell can touch
-    (``_cone_free_runs``), for cones of slopes ``[c/m, (c + 1)/m]`` (``m`` = 1, 2, 4); a
+    (``_cone_free_runs``), for cones of slopes ``[c/m, (c + 1)/m]`` (``m`` = 1, 2, 4, 8); a
     beam uses the narrowest cone that holds its slope. No occupied cell (not even a
     touched corner) is skipped, so the result is the same as with exact steps only, up
     to rounding, but open space costs a jump instead of one step per column: in a
-    building, a beam from a free pose takes two iterations on average, a jump to the
-    wall and the exact step that hits it. The tables are computed on the first call for
-    a grid and kept with it (about 0.2 s for 500 x 500 cells).
+    building, two thirds of the beams from free poses need one iteration (a jump to the
+    wall, then the exact step that hits it), 1.6 on average. The tables are computed on
+    the first call for a grid and kept with it (about 0.5 s and 121 bytes per cell for
+    500 x 500 cells).
     ``skip_empty=False`` traces with exact steps only (for comparison).
 
     Parameters

@@ -322,8 +322,8 @@ class OccupancyGrid:
         return field, levels, index
 
     @cached_property
-    def _octant_tables(self) -> tuple[np.ndarray, np.ndarray]:
-        """Flat tables of :func:`ray_cast`, one per octant of beam directions (private).
+    def _octant_occupancy(self) -> np.ndarray:
+        """The occupancy in the frames of the eight octants, for :func:`ray_cast` (private).
 
         Octant ``o = 4 * y_major + 2 * (major < 0) + (minor < 0)`` (``y_major``: the beam
         moves more along y than along x). In the octant's frame the grid is turned
@@ -331,39 +331,48 @@ class OccupancyGrid:
         beam moves towards growing column ("major", ``A``) and row ("minor", ``B``) indices
         with a slope ``dB/dA`` in ``[0, 1]``; each turned grid is padded with ``_PAD`` free
         cells on every side, a block of ``S = (rows + 2 _PAD)(cols + 2 _PAD)`` cells.
-
-        Returns ``(occupied, jump)``: ``occupied`` (bool, ``8 S``) holds the eight turned
-        grids; ``jump`` (uint8, ``(1 + 8 Q) S``) a block of zeros, then for every cone
-        ``(m, c)`` of ``_SLOPE_CLASSES`` the eight tables of ``F`` from
-        :func:`_cone_free_runs` (at most 255): a beam of that octant with a slope in the
-        cone that starts a column in the cell can move ``F`` columns along its major axis
-        without touching an occupied cell.
+        Returns the eight blocks (bool, ``8 S``).
         """
-        occ = self.occupied
-        rows, cols = occ.shape
         p = _PAD
-        size = (rows + 2 * p) * (cols + 2 * p)
+        size = (self.shape[0] + 2 * p) * (self.shape[1] + 2 * p)
         occupied = np.zeros(8 * size, dtype=bool)
-        jump = np.zeros((1 + 8 * len(_SLOPE_CLASSES)) * size, dtype=np.uint8)
+        for k, turned in enumerate(self._turned()):
+            occupied[k * size : (k + 1) * size] = np.pad(turned, p).ravel()
+        occupied.flags.writeable = False
+        return occupied
+
+    def _turned(self) -> list[np.ndarray]:
+        """The grid turned into the frame of each octant ``0 .. 7`` (unpadded)."""
+        out = []
         for y_major in (0, 1):
-            base = occ.T if y_major else occ
-            # the four orientations of this axis, stacked (rows = minor, cols = major)
-            turned = np.stack(
-                [base[:: -1 if o % 2 else 1, :: -1 if (o // 2) % 2 else 1] for o in range(4)]
-            )
-            padded = np.pad(turned, ((0, 0), (p, p), (p, p)))
+            base = self.occupied.T if y_major else self.occupied
             for o in range(4):
-                k = 4 * y_major + o
-                occupied[k * size : (k + 1) * size] = padded[o].ravel()
+                out.append(base[:: -1 if o % 2 else 1, :: -1 if (o // 2) % 2 else 1])
+        return out
+
+    @cached_property
+    def _octant_tables(self) -> tuple[np.ndarray, np.ndarray]:
+        """:attr:`_octant_occupancy` and the jump tables of :func:`ray_cast` (private).
+
+        Returns ``(occupied, jump)``: ``jump`` (uint8, ``(1 + 8 Q) S``) is a block of
+        zeros, then for every cone ``(m, c)`` of ``_SLOPE_CLASSES`` the eight tables of
+        ``F`` from :func:`_cone_free_runs` (at most 255): a beam of that octant with a
+        slope in the cone that starts a column in the cell can move ``F`` columns along
+        its major axis without touching an occupied cell.
+        """
+        p = _PAD
+        size = (self.shape[0] + 2 * p) * (self.shape[1] + 2 * p)
+        jump = np.zeros((1 + 8 * len(_SLOPE_CLASSES)) * size, dtype=np.uint8)
+        turned = self._turned()
+        for y_major in (0, 1):
+            stack = np.stack(turned[4 * y_major : 4 * y_major + 4])  # rows = minor, cols = major
             for q, (m, c) in enumerate(_SLOPE_CLASSES):
-                f = _cone_free_runs(turned, m, c)
-                g = np.pad(np.minimum(f, 255.0).astype(np.uint8), ((0, 0), (p, p), (p, p)))
+                f = np.minimum(_cone_free_runs(stack, m, c), 255.0).astype(np.uint8)
                 for o in range(4):
                     k = 1 + 8 * q + 4 * y_major + o
-                    jump[k * size : (k + 1) * size] = g[o].ravel()
-        occupied.flags.writeable = False
+                    jump[k * size : (k + 1) * size] = np.pad(f[o], p).ravel()
         jump.flags.writeable = False
-        return occupied, jump
+        return self._octant_occupancy, jump
 
 
 def _cone_free_runs(occ: np.ndarray, m: int, c: int = 0) -> np.ndarray:
@@ -777,8 +786,12 @@ def _beam_frames(
 class _Tracer:
     """The traversal of :func:`_traverse`: the tables, the hits found so far and the step."""
 
-    def __init__(self, g: OccupancyGrid, n_rays: int) -> None:
-        self.occupied, self.jump = g._octant_tables
+    def __init__(self, g: OccupancyGrid, n_rays: int, skip_empty: bool) -> None:
+        if skip_empty:
+            self.occupied, self.jump = g._octant_tables
+        else:  # every beam's jump offset points into the zeros of an untouched table
+            self.occupied = g._octant_occupancy
+            self.jump = np.zeros(self.occupied.size, dtype=np.uint8)
         self.hit_oc = np.full(n_rays, np.nan)  # oc of the column of the first hit ...
         self.hit_frac = np.empty(n_rays)  # ... and A in that column, in [0, 1]
 
@@ -856,7 +869,10 @@ class _Tracer:
 
 
 def _traverse(
-    g: OccupancyGrid, blocks: Iterator[tuple[np.ndarray, list[Any]]], n_rays: int
+    g: OccupancyGrid,
+    blocks: Iterator[tuple[np.ndarray, list[list[Any]]]],
+    n_rays: int,
+    skip_empty: bool,
 ) -> np.ndarray:
     """Trace the rays of ``blocks``; the parameter (cells) of every ray's hit, or ``inf``.
 
@@ -865,7 +881,7 @@ def _traverse(
     column and then by a jump (:meth:`_Tracer.advance`), so that between iterations
     every ray is at the start of a column; the rays that are done leave the block.
     """
-    tracer = _Tracer(g, n_rays)
+    tracer = _Tracer(g, n_rays, skip_empty)
     kept = []
     state = np.empty((_STATE_ROWS, 0))
     steep = False  # whether a ray with slope > 1 - _SLOPE_MARGIN was taken
@@ -953,8 +969,9 @@ def ray_cast(
     building, two thirds of the beams from free poses need one iteration (a jump to the
     wall, then the exact step that hits it), 1.6 on average. The tables are computed on
     the first call for a grid and kept with it (about 0.5 s and 121 bytes per cell for
-    500 x 500 cells).
-    ``skip_empty=False`` traces with exact steps only (for comparison).
+    500 x 500 cells). ``skip_empty=False`` traces with exact steps only and builds no
+    jump tables (8 bytes per cell): the better choice for a few thousand beams in a
+    large map, and for comparison.
 
     Parameters
     ----------
@@ -1001,7 +1018,7 @@ def ray_cast(
     out = np.full(n * k, z_max_f)
     if n * k and g.occupied.any():
         blocks = _beam_blocks(g, flat, a, z_max_f / g.resolution, bool(skip_empty))
-        out = _traverse(g, blocks, n * k)  # inf: no hit
+        out = _traverse(g, blocks, n * k, bool(skip_empty))  # inf: no hit
         out *= g.resolution
         np.minimum(out, z_max_f, out=out)
     return out.reshape(lead + (k,))

@@ -397,16 +397,23 @@ def test_jump_tables_are_safe(rng):
 
 
 def test_many_rays_at_once_match_small_batches(rng):
-    # more rays than are traced together: the queue and its refills change nothing
+    # more rays than are traced together (two batches, the slow rays of the first carried
+    # into the second, poses inside and outside the map): batching changes nothing
+    from robotsense import grid as grid_module
+
     occ = rng.random((60, 80)) < 0.05
     g = OccupancyGrid(occ, 0.1, (0.0, 0.0))
+    n = 1300
     poses = np.column_stack(
-        [rng.uniform(-1, 9, 700), rng.uniform(-1, 7, 700), rng.uniform(-np.pi, np.pi, 700)]
+        [rng.uniform(-1, 9, n), rng.uniform(-1, 7, n), rng.uniform(-np.pi, np.pi, n)]
     )
     angles = np.linspace(-np.pi, np.pi, 60, endpoint=False)
+    assert n * angles.size > grid_module._BLOCK
     together = ray_cast(g, poses, angles, 6.0)
-    alone = np.concatenate([ray_cast(g, poses[i : i + 7], angles, 6.0) for i in range(0, 700, 7)])
+    alone = np.concatenate([ray_cast(g, poses[i : i + 7], angles, 6.0) for i in range(0, n, 7)])
     np.testing.assert_array_equal(together, alone)
+    plain = ray_cast(g, poses, angles, 6.0, skip_empty=False)
+    np.testing.assert_allclose(together, plain, rtol=0, atol=1e-9)
 
 
 def test_ray_cast_shapes():

@@ -303,23 +303,27 @@ class OccupancyGrid:
         return out
 
     @cached_property
-    def _field_levels(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The distance field by levels, for the likelihood field (private).
-
-        Returns ``(field, levels, index)``: the field of :func:`distance_field` (m,
-        read-only), its distinct values (m, sorted) and, for every cell of the map padded
-        with one cell on every side, the index of its level (``levels.size`` on the
-        border: outside the map).
-        """
+    def _field(self) -> np.ndarray:
+        """The field of :func:`distance_field` (m, read-only; private)."""
         field = self.clearance * self.resolution
         field.flags.writeable = False
-        levels, inverse = np.unique(field, return_inverse=True)
+        return field
+
+    @cached_property
+    def _field_levels(self) -> tuple[np.ndarray, np.ndarray]:
+        """The distance field by levels, for the likelihood field (private).
+
+        Returns ``(levels, index)``: the distinct values of :attr:`_field` (m, sorted)
+        and, for every cell of the map padded with one cell on every side, the index of
+        its level (``levels.size`` on the border: outside the map).
+        """
+        levels, inverse = np.unique(self._field, return_inverse=True)
         rows, cols = self.shape
         index = np.full((rows + 2, cols + 2), levels.size, dtype=np.int32)
         index[1:-1, 1:-1] = inverse.reshape(self.shape)
         levels.flags.writeable = False
         index.flags.writeable = False
-        return field, levels, index
+        return levels, index
 
     @cached_property
     def _octant_occupancy(self) -> np.ndarray:

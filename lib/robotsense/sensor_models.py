@@ -965,10 +965,10 @@ def likelihood_field_model(
     if interpolation == "bilinear":
         flat = _padded(f).ravel()
         width = cols
-    elif f is grid._field_levels[0] or np.array_equal(f, grid._field_levels[0]):
+    elif f is grid._field or np.array_equal(f, grid._field):
         # the grid's own distance field: ln of the mixture once per distinct distance
         # (a few thousand), then per end point the level of its cell (outside: d_cut)
-        _, levels, index = grid._field_levels
+        levels, index = grid._field_levels
         qtab = np.minimum(np.append(levels, d_cut), d_cut)
         qtab *= qtab
         qtab *= gauss_exp

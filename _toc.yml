@@ -26,3 +26,4 @@ parts:
   - caption: Reference
     chapters:
       - file: ALGORITHMS
+        title: Notation and conventions

@@ -514,3 +514,19 @@ def test_densities_are_finite_and_non_negative(x_t, x_prev):
     p = motion_model_odometry(x_t, U, x_prev, A4)
     q = motion_model_velocity(x_t, (V, W), x_prev, DT, A6)
     assert 0 <= p < math.inf and 0 <= q < math.inf
+
+
+# ------------------------------------------------------------------ step size (issue 14)
+@pytest.mark.parametrize(("n_steps", "sigma"), [(1, 0.20), (10, 0.2 / math.sqrt(10)), (100, 0.02)])
+def test_squared_noise_form_depends_on_the_step_size(n_steps, sigma):
+    # 2 m straight, alpha3 = 0.01: sigma = sqrt(alpha3) * 2 m / sqrt(n) for n equal steps
+    # (the squared form); 20 000 particles give sigma within about 1 % (3 % stated)
+    gen = np.random.default_rng(14)
+    alpha = np.array([0.0, 0.0, 0.01, 0.0])
+    particles = np.zeros((20_000, 3))
+    step = 2.0 / n_steps
+    for k in range(n_steps):
+        u = (np.array([k * step, 0.0, 0.0]), np.array([(k + 1) * step, 0.0, 0.0]))
+        particles = sample_motion_model_odometry(u, particles, alpha, rng=gen)
+    assert particles[:, 0].std() == pytest.approx(sigma, rel=0.03)
+    assert particles[:, 0].mean() == pytest.approx(2.0, abs=3 * sigma / math.sqrt(20_000))

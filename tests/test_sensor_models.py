@@ -1,6 +1,7 @@
 """Tests of robotsense.sensor_models: the beam model and its EM learner (Thrun et al. 2005,
 Tables 6.1 and 6.2), the likelihood field and scan matching (Table 6.3), the landmark
-model, trilateration and triangulation (seed 003), as ALGORITHMS.md fixes them.
+model, trilateration and triangulation, as the book page "Notation and conventions"
+(ALGORITHMS.md) fixes them.
 
 Deterministic: every random input comes from a fixed seed. Tolerances are stated next to
 each comparison; the EM tolerances are several standard errors of the estimates for the
@@ -24,6 +25,7 @@ from robotsense.sensor_models import (
     beam_model,
     beam_range_finder_model,
     landmark_detection_model,
+    landmark_detection_model_identity,
     landmark_measurement,
     learn_intrinsic_parameters,
     likelihood_field_model,
@@ -34,6 +36,7 @@ from robotsense.sensor_models import (
     p_short,
     scan_match,
     triangulate_bearings,
+    triangulate_three_bearings,
     trilaterate,
 )
 
@@ -242,7 +245,7 @@ def test_em_log_likelihood_never_decreases_where_the_book_update_is_biased(rng):
     true = BeamParams(10.0, 0.15, 0.4, 0.6, 0.2, 0.05, 0.15)
     z, z_exp = simulate_beams(true, 20_000, rng)
     init = BeamParams(10.0, 0.5, 1.0, 0.25, 0.25, 0.25, 0.25)
-    book, ll_book = learn_intrinsic_parameters(z, z_exp, init)
+    book, ll_book = learn_intrinsic_parameters(z, z_exp, init, m_step="book")
     exact, ll_exact = learn_intrinsic_parameters(z, z_exp, init, m_step="exact")
     for ll in (ll_book, ll_exact):
         assert np.all(np.diff(ll) >= 0)
@@ -750,3 +753,190 @@ LF = LikelihoodFieldParams(10.0, 0.2)
 def test_every_bad_input_raises_value_error_naming_the_argument(call, message):
     with pytest.raises(ValueError, match=message):
         call()
+
+
+# --------------------------------------------------------------------------- issue 14 additions
+DENSITY = BeamParams(z_max=10.0, sigma_hit=0.2, lambda_short=0.5, w_hit=0.7, w_short=0.1,
+                     w_max=0.05, w_rand=0.15, max_form="density", z_small=0.05)  # fmt: skip
+
+
+@pytest.mark.parametrize("z_exp", [0.5, 4.0, 9.95])
+def test_density_max_form_integrates_to_one_over_z_max_plus_z_small(z_exp):
+    zm, zs = DENSITY.z_max, DENSITY.z_small
+    total = quad(lambda z: beam_model(z, z_exp, DENSITY), 0, zm + zs, [z_exp, zm])
+    assert total == pytest.approx(1.0, abs=1e-6)
+    assert beam_model(zm, z_exp, DENSITY) == pytest.approx(
+        DENSITY.w_max / zs + DENSITY.w_hit * p_hit(zm, z_exp, DENSITY)
+    )
+    assert beam_model(zm + 2 * zs, z_exp, DENSITY) == 0.0  # beyond the interval
+
+
+def test_default_max_form_is_still_the_point_mass():
+    assert PARAMS.max_form == "point" and PARAMS.z_small is None
+    assert p_max(10.0, PARAMS) == 1.0
+    assert p_max(10.0, DENSITY) == pytest.approx(1 / 0.05)
+
+
+def _scaled(p, c):
+    """The same sensor with every length multiplied by c (a change of unit)."""
+    return BeamParams(p.z_max * c, p.sigma_hit * c, p.lambda_short / c, p.w_hit, p.w_short,
+                      p.w_max, p.w_rand, max_form=p.max_form,
+                      z_small=None if p.z_small is None else p.z_small * c)  # fmt: skip
+
+
+def test_log_likelihood_ratio_is_unit_free_only_with_the_density_max_form(rng):
+    z_exp = rng.uniform(1.0, 9.0, 40)
+    scan_a = np.clip(z_exp + rng.normal(0, 0.2, 40), 0, None)
+    scan_b = scan_a.copy()
+    scan_a[:3] = 10.0  # three max-range readings in one scan, ten in the other
+    scan_b[:10] = 10.0
+    for params, unit_free in ((DENSITY, True), (PARAMS, False)):
+        ratios = []
+        for c in (1.0, 100.0):  # metres and centimetres
+            pc = _scaled(params, c)
+            ratios.append(log_likelihood(scan_a * c, z_exp * c, pc)
+                          - log_likelihood(scan_b * c, z_exp * c, pc))  # fmt: skip
+        if unit_free:
+            assert ratios[1] == pytest.approx(ratios[0], rel=1e-9, abs=1e-9)
+        else:  # 7 more max-range readings: the ratio moves by 7 ln(100)
+            assert ratios[1] - ratios[0] == pytest.approx(-7 * math.log(100.0), rel=1e-9)
+
+
+def test_beam_range_finder_model_uses_the_density_max_form(rng):
+    g = room()
+    pose = np.array([1.0, 1.0, 0.3])
+    scan = ray_cast(g, pose, ANGLES, DENSITY.z_max)
+    scan[::7] = DENSITY.z_max
+    expected = log_likelihood(scan, ray_cast(g, pose, ANGLES, DENSITY.z_max), DENSITY)
+    assert beam_range_finder_model(scan, pose, g, DENSITY, ANGLES) == pytest.approx(expected)
+    point = beam_range_finder_model(scan, pose, g, PARAMS, ANGLES)
+    assert point != pytest.approx(expected)
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({"max_form": "box"}, "max_form must be 'point' or 'density'"),
+        ({"max_form": "density"}, "z_small must be given"),
+        ({"max_form": "density", "z_small": 0.0}, "z_small must be > 0"),
+        ({"z_small": 0.1}, "z_small must be None for max_form='point'"),
+    ],
+)
+def test_beam_params_reject_a_bad_max_form(kw, match):
+    with pytest.raises(ValueError, match=match):
+        BeamParams(10.0, 0.2, 0.5, 0.7, 0.1, 0.05, 0.15, **kw)
+
+
+def test_em_default_is_the_exact_m_step_and_recovers_lambda_070(rng):
+    # z* of 1.5 to 4 m: lambda z* ~ 1 to 3, the truncation matters
+    true = BeamParams(8.0, 0.1, 0.70, 0.7, 0.15, 0.05, 0.10)
+    z, z_exp = simulate_beams(true, 20_000, rng, lo=1.5, hi=4.0)
+    init = BeamParams(8.0, 0.5, 2.0, 0.25, 0.25, 0.25, 0.25)
+    default, _ = learn_intrinsic_parameters(z, z_exp, init)
+    exact, _ = learn_intrinsic_parameters(z, z_exp, init, m_step="exact")
+    book, _ = learn_intrinsic_parameters(z, z_exp, init, m_step="book")
+    assert default == exact
+    # 3000 short readings: the standard error of lambda is about 5 %; 0.1 is > 2 of them
+    assert default.lambda_short == pytest.approx(0.70, abs=0.1)
+    assert book.lambda_short > 1.0  # the closed form's bias
+
+
+def test_em_keeps_the_density_max_form(rng):
+    z, z_exp = simulate_beams(PARAMS, 3000, rng)
+    fit, ll = learn_intrinsic_parameters(z, z_exp, DENSITY, n_iter=20)
+    assert fit.max_form == "density" and fit.z_small == DENSITY.z_small
+    assert ll[-1] == pytest.approx(log_likelihood(z, z_exp, fit))
+    assert np.all(np.diff(ll) >= -1e-9 * abs(ll[-1]))
+
+
+def test_landmark_detection_requires_z_det_plus_z_fp_one():
+    with pytest.raises(ValueError, match="z_det \\+ z_fp must be 1"):
+        landmark_detection_model([0, 1, 0], [0, 0, 0], LANDMARKS, 0.1, 0.1, 0.8, 0.1, 5)
+    with pytest.raises(ValueError, match="z_det \\+ z_fp must be 1"):
+        landmark_detection_model_identity([0, 1, 0], [0, 0, 0], LANDMARKS, 0.1, 0.1, 0.5, 0.6, 5)
+
+
+def test_landmark_false_positive_floor_with_identities_is_divided_by_n():
+    far = np.array([0.0, 9.0, 2.0])  # nowhere near landmark 0: only the floor is left
+    x = np.array([0.0, 0.0, 0.0])
+    n = len(LANDMARKS)
+    plain = landmark_detection_model(far, x, LANDMARKS, 0.01, 0.001, 0.7, 0.3, 10.0)
+    per_id = landmark_detection_model_identity(far, x, LANDMARKS, 0.01, 0.001, 0.7, 0.3, 10.0)
+    assert plain == pytest.approx(0.3 / (2 * math.pi * 10.0))
+    assert per_id == pytest.approx(0.3 / (2 * math.pi * 10.0 * n))
+
+
+def test_landmark_uniform_identity_model_sums_to_one_over_identities():
+    # with z_det = 0, the model is a distribution over (i, d, alpha): sum over i,
+    # integral over d in [0, d_max] and alpha in [-pi, pi) is 1
+    x = np.zeros(3)
+    d_max = 4.0
+    total = 0.0
+    for i in range(len(LANDMARKS)):
+        total += integrate.dblquad(
+            lambda a, d, i=i: landmark_detection_model_identity(
+                [i, d, a], x, LANDMARKS, 0.1, 0.1, 0.0, 1.0, d_max
+            ),
+            0, d_max, -math.pi, math.pi,
+        )[0]  # fmt: skip
+    assert total == pytest.approx(1.0, abs=1e-9)
+
+
+THREE = np.array([[4.0, 0.0], [0.0, 3.0], [-2.0, -1.0]])
+
+
+def test_three_bearings_recover_pose_and_heading(rng):
+    poses = np.column_stack([rng.uniform(-3, 5, 500), rng.uniform(-3, 5, 500),
+                             rng.uniform(-3, 3, 500)])  # fmt: skip
+    bearings = np.stack([landmark_measurement(poses, THREE, i)[..., 2] for i in range(3)], -1)
+    est = triangulate_three_bearings(THREE, bearings)
+    assert est.shape == (500, 3)
+    np.testing.assert_allclose(est[:, :2], poses[:, :2], atol=1e-8)
+    np.testing.assert_allclose(wrap_angle(est[:, 2] - poses[:, 2]), 0.0, atol=1e-9)
+    # heading unknown: turning the robot changes every bearing but not the position
+    turned = triangulate_three_bearings(THREE, bearings[0] - 0.5)
+    np.testing.assert_allclose(turned[:2], poses[0, :2], atol=1e-8)
+    assert wrap_angle(turned[2] - poses[0, 2] - 0.5) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_three_bearings_agree_with_the_law_of_cosines():
+    p = np.array([1.0, 0.5, 0.2])
+    b = np.array([landmark_measurement(p, THREE, i)[2] for i in range(3)])
+    est = triangulate_three_bearings(THREE, b)
+    r = np.hypot(*(THREE - est[:2]).T)  # ranges to the three landmarks
+    for j, k in ((0, 1), (1, 2), (0, 2)):
+        gamma = b[k] - b[j]
+        chord2 = np.sum((THREE[j] - THREE[k]) ** 2)
+        assert chord2 == pytest.approx(r[j] ** 2 + r[k] ** 2 - 2 * r[j] * r[k] * math.cos(gamma))
+
+
+def test_three_bearings_on_the_circle_through_the_landmarks_is_undetermined():
+    # centre and radius of the circle through the three landmarks
+    a, b, c = (complex(*m) for m in THREE)
+    d = 2 * (a.real * (b.imag - c.imag) + b.real * (c.imag - a.imag) + c.real * (a.imag - b.imag))
+    ux = (abs(a) ** 2 * (b.imag - c.imag) + abs(b) ** 2 * (c.imag - a.imag)
+          + abs(c) ** 2 * (a.imag - b.imag)) / d  # fmt: skip
+    uy = (abs(a) ** 2 * (c.real - b.real) + abs(b) ** 2 * (a.real - c.real)
+          + abs(c) ** 2 * (b.real - a.real)) / d  # fmt: skip
+    radius = abs(a - complex(ux, uy))
+    on_circle = np.array([ux + radius * math.cos(2.0), uy + radius * math.sin(2.0), 0.0])
+    b3 = np.array([landmark_measurement(on_circle, THREE, i)[2] for i in range(3)])
+    assert np.all(np.isnan(triangulate_three_bearings(THREE, b3)))
+
+
+def test_three_bearings_reject_bad_input():
+    with pytest.raises(ValueError, match="must not lie on one line"):
+        triangulate_three_bearings([[0, 0], [1, 1], [2, 2]], [0.1, 0.2, 0.3])
+    with pytest.raises(ValueError, match=r"landmarks must have shape \(3, 2\)"):
+        triangulate_three_bearings(THREE[:2], [0.1, 0.2, 0.3])
+    with pytest.raises(ValueError, match="bearings"):
+        triangulate_three_bearings(THREE, [0.1, 0.2])
+
+
+def test_landmark_identity_model_equals_the_plain_one_near_the_landmark(rng):
+    x = np.column_stack([rng.uniform(-1, 1, 20), rng.uniform(-1, 1, 20), rng.uniform(-3, 3, 20)])
+    z = landmark_measurement(x[0], LANDMARKS, 1)
+    plain = landmark_detection_model(z, x, LANDMARKS, 0.04, 0.01, 0.8, 0.2, 10.0)
+    per_id = landmark_detection_model_identity(z, x, LANDMARKS, 0.04, 0.01, 0.8, 0.2, 10.0)
+    floor = 0.2 / (2 * math.pi * 10.0)
+    np.testing.assert_allclose(plain - per_id, floor * (1 - 1 / len(LANDMARKS)), rtol=1e-12)

@@ -2,7 +2,8 @@
 
 The error distributions of the probabilistic motion and sensor models (Thrun,
 Burgard and Fox, *Probabilistic Robotics*, 2005, Section 5.3 and Table 5.2 for the
-densities, Table 5.4 for the samplers; ALGORITHMS.md, "Error distributions"). As in
+densities, Table 5.4 for the samplers; the book page "Notation and conventions",
+"Error distributions"). As in
 the corrected printing of the book, every function takes the **variance** ``var``
 (``prob(a, b)`` is "an error distribution over ``a`` with mean 0 and variance
 ``b``"), not the standard deviation.
@@ -98,7 +99,8 @@ def prob_normal(a: ArrayLike, var: ArrayLike) -> float | np.ndarray:
     References
     ----------
     Thrun, Burgard, Fox (2005), Table 5.2 (``prob_normal_distribution``), with the
-    variance as second argument; ALGORITHMS.md, "Error distributions".
+    variance as second argument; the book page "Notation and conventions", "Error
+    distributions".
     """
     a_arr = as_array(a, "a")
     v = require_positive(var, "var")
@@ -133,8 +135,8 @@ def prob_triangular(a: ArrayLike, var: ArrayLike) -> float | np.ndarray:
 
     References
     ----------
-    Thrun, Burgard, Fox (2005), Table 5.2 (``prob_triangular_distribution``);
-    ALGORITHMS.md, "Error distributions".
+    Thrun, Burgard, Fox (2005), Table 5.2 (``prob_triangular_distribution``); the book
+    page "Notation and conventions", "Error distributions".
     """
     a_arr = as_array(a, "a")
     v = require_positive(var, "var")
@@ -280,7 +282,10 @@ def sample_rejection(
 
     References
     ----------
-    Thrun, Burgard, Fox (2005), Section 5.3.3 (sampling from a density by rejection).
+    J. von Neumann, "Various techniques used in connection with random digits",
+    National Bureau of Standards Applied Mathematics Series 12 (1951), pp. 36-38 (the
+    method); C. M. Bishop, *Pattern Recognition and Machine Learning* (Springer, 2006),
+    Section 11.1.2 "Rejection sampling" (with a uniform proposal on ``[-b, b]``, as here).
     """
     if not callable(f):
         raise ValueError("f must be callable (a vectorised density)")

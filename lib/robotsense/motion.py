@@ -1,11 +1,24 @@
 r"""Probabilistic motion models: the odometry and the velocity model.
 
 Thrun, Burgard and Fox, *Probabilistic Robotics* (2005), Tables 5.1, 5.3 (velocity) and
-5.5, 5.6 (odometry), exactly as ALGORITHMS.md ("Odometry motion model", "Velocity
-motion model") fixes them:
+5.5, 5.6 (odometry), as the book page "Notation and conventions" ("Odometry motion
+model", "Velocity motion model") fixes them:
 
-- the error distributions take the **variance**, e.g. ``α1 δ̂rot1² + α2 δ̂trans²``
-  (the slides of seeds 001, 003, 004 write a standard deviation ``α1|δrot1| + α2 δtrans``);
+- the error distributions take the **variance** (the corrected printing of the book:
+  ``prob(a, b)`` has variance ``b``), and the noise terms are the **squared form**
+  ``α1 δ̂rot1² + α2 δ̂trans²``. Lecture versions of these models write the linear form
+  ``α1|δrot1| + α2|δtrans|`` instead, which has two readings. Read as a *variance*
+  (the slot it occupies in ``prob(a, b)``), the variance grows linearly with the
+  distance: a random walk, whose standard deviation grows like the square root of
+  the distance and does not depend on how a drive is cut into steps; no choice of
+  ``α`` turns it into the squared form. Read as a *standard deviation*, its square
+  ``α1²δrot1² + 2α1α2|δrot1||δtrans| + α2²δtrans²`` is the squared form with ``αi²``
+  plus a cross term: the two agree exactly when only one term is non-zero (a pure
+  turn, a straight drive) and otherwise differ by at most a factor 2 in variance.
+  The squared form makes the standard deviation of one step proportional to its
+  length, so the spread of a long drive depends on the step size (``n`` equal steps
+  give ``1/√n`` of the one-step value); ``α`` tuned at one odometry rate do not carry
+  over to another;
 - the densities (:func:`motion_model_odometry`, :func:`motion_model_velocity`) take
   their variances from the hypothesis ``(x_prev, x_t)``, the samplers from the control;
 - every angle difference inside a density is wrapped to ``[-π, π)``;
@@ -57,9 +70,9 @@ __all__ = [
     "velocity_from_poses",
 ]
 
-#: Below this translation (m) :func:`relative_motion` sets ``rot1 = 0`` (ALGORITHMS.md).
+#: Below this translation (m) :func:`relative_motion` sets ``rot1 = 0``.
 TRANS_EPS = 1e-9
-#: Below this turn rate (rad/s) the velocity model moves on a straight line (ALGORITHMS.md).
+#: Below this turn rate (rad/s) the velocity model moves on a straight line.
 OMEGA_EPS = 1e-9
 
 _PROBS: dict[str, Callable[[ArrayLike, ArrayLike], Any]] = {
@@ -212,8 +225,8 @@ def relative_motion(
 
     References
     ----------
-    Thrun, Burgard, Fox (2005), Table 5.5 lines 2-7; seed 001, slide "Odometry Model";
-    ALGORITHMS.md, "Odometry motion model".
+    Thrun, Burgard, Fox (2005), Table 5.5 lines 2-7; the book page "Notation and
+    conventions", "Odometry motion model".
     """
     a = require_shape(p0, "p0", (3,))
     b = require_shape(p1, "p1", (3,))
@@ -398,8 +411,8 @@ def motion_model_odometry(
 
     References
     ----------
-    Thrun, Burgard, Fox (2005), Table 5.5; seed 001, "Calculating the Posterior";
-    ALGORITHMS.md, "Odometry motion model".
+    Thrun, Burgard, Fox (2005), Table 5.5; the book page "Notation and conventions",
+    "Odometry motion model".
     """
     xt = require_shape(x_t, "x_t", (3,))
     u0, u1 = _odometry_control(u)
@@ -553,8 +566,8 @@ def sample_motion_model_odometry(
 
     References
     ----------
-    Thrun, Burgard, Fox (2005), Table 5.6; seed 001, "Sample Odometry Motion Model";
-    ALGORITHMS.md, "Odometry motion model".
+    Thrun, Burgard, Fox (2005), Table 5.6; the book page "Notation and conventions",
+    "Odometry motion model".
     """
     u0, u1 = _odometry_control(u)
     xp = require_shape(x_prev, "x_prev", (3,))
@@ -637,7 +650,7 @@ def velocity_from_poses(
     Computed in the frame of ``x_prev`` (end point ``(a, b)`` ahead and to the left):
     ``r̃ = (a² + b²)/(2b)`` and ``Δθ = 2 atan2(sgn(a) b, |a|)``, which is the same
     angle and stays accurate as the end point nears the heading line, where the
-    straight-line limit of ALGORITHMS.md (``ω̂ = 0``, ``v̂ = a/δt``) is reached
+    straight-line limit (``ω̂ = 0``, ``v̂ = a/δt``) is reached
     continuously; it is used as such only at ``b = 0``. Equal positions give
     ``v̂ = ω̂ = 0``.
 
@@ -660,8 +673,8 @@ def velocity_from_poses(
 
     References
     ----------
-    Thrun, Burgard, Fox (2005), Table 5.1 and Section 5.3.3; ALGORITHMS.md, "Velocity
-    motion model".
+    Thrun, Burgard, Fox (2005), Table 5.1 and Section 5.3.3; the book page "Notation and
+    conventions", "Velocity motion model".
     """
     xp = require_shape(x_prev, "x_prev", (3,))
     xt = require_shape(x_t, "x_t", (3,))
@@ -694,7 +707,11 @@ def motion_model_velocity(
             \operatorname{prob}(\omega - \hat\omega,\; \alpha_3 v^2 + \alpha_4 \omega^2)\cdot
             \operatorname{prob}(\hat\gamma,\; \alpha_5 v^2 + \alpha_6 \omega^2)
 
-    (variances; a density over ``(v̂, ω̂, γ̂)``). Zero variances (``u = 0`` or zero ``α``)
+    (variances). This is a density over ``(v̂, ω̂, γ̂)``, not over the pose: a density
+    over ``(x', y', θ')`` needs the factor ``1/|det J|`` of the map from the pose to
+    ``(v̂, ω̂, γ̂)``, which is not constant (for ``v = 0.8`` m/s, ``ω = 0.6`` rad/s,
+    ``δt = 1.5`` s and small noise this function integrates to about 1.9 over pose
+    space, as chapter 5 of the book measures). Zero variances (``u = 0`` or zero ``α``)
     give the Dirac limit as in :func:`motion_model_odometry`.
 
     Parameters
@@ -710,7 +727,7 @@ def motion_model_velocity(
     alpha : array_like, shape (6,)
         ``α1..α6`` >= 0.
     dist : {"normal", "triangular"}
-        Error distribution (an addition to ALGORITHMS.md's signature, default as there).
+        Error distribution (an addition to the contract's signature, default as there).
 
     Returns
     -------
@@ -724,7 +741,8 @@ def motion_model_velocity(
 
     References
     ----------
-    Thrun, Burgard, Fox (2005), Table 5.1; ALGORITHMS.md, "Velocity motion model".
+    Thrun, Burgard, Fox (2005), Table 5.1; the book page "Notation and conventions",
+    "Velocity motion model".
     """
     xt = require_shape(x_t, "x_t", (3,))
     v, w = _velocity_control(u)
@@ -762,7 +780,7 @@ def sample_motion_model_velocity(
 
     computed in the chord form of :func:`robotsense.odometry.arc_step` (the same arc,
     without the division by ``ω̂``); where ``|ω̂| < 1e-9`` rad/s the position moves on the
-    straight line ``x' = x + v̂ δt cos θ``, ``y' = y + v̂ δt sin θ`` as ALGORITHMS.md says
+    straight line ``x' = x + v̂ δt cos θ``, ``y' = y + v̂ δt sin θ``
     (the heading still turns by ``ω̂ δt + γ̂ δt``).
 
     Parameters
@@ -779,7 +797,7 @@ def sample_motion_model_velocity(
         and ``dt`` must broadcast to it.
     rng : numpy.random.Generator or int, optional
     dist : {"normal", "triangular"}
-        (An addition to ALGORITHMS.md's signature, default as there.)
+        (An addition to the contract's signature, default as there.)
 
     Returns
     -------
@@ -792,7 +810,8 @@ def sample_motion_model_velocity(
 
     References
     ----------
-    Thrun, Burgard, Fox (2005), Table 5.3; ALGORITHMS.md, "Velocity motion model".
+    Thrun, Burgard, Fox (2005), Table 5.3; the book page "Notation and conventions",
+    "Velocity motion model".
     """
     v, w = _velocity_control(u)
     xp = require_shape(x_prev, "x_prev", (3,))
@@ -812,7 +831,7 @@ def sample_motion_model_velocity(
     straight = np.abs(dtheta) < OMEGA_EPS
     dtheta *= t
     half = np.asarray(dtheta * 0.5)
-    if straight.any():  # |ω̂| < 1e-9: the straight line of ALGORITHMS.md
+    if straight.any():  # |ω̂| < 1e-9: the straight line
         np.copyto(half, 0.0, where=straight)
     chord *= _sinc(half)  # v̂ δt sinc(ω̂ δt / 2)
     turn = z[2, ...]

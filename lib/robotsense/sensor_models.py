@@ -1,8 +1,7 @@
 r"""Probabilistic sensor models: the beam model, the likelihood field and landmarks.
 
-Chapter 6 of the course (Thrun, Burgard, Fox 2005, Chapter 6; seeds 000 "LIDAR Sensor
-Model", 003 and 004 "Beam-based Sensor Model", "Scan-based Model", "Landmarks";
-ALGORITHMS.md, "Beam model", "Likelihood field", "Landmarks").
+Chapter 6 of the course (Thrun, Burgard, Fox 2005, Chapter 6; the book page "Notation
+and conventions", sections "Beam model", "Likelihood field", "Landmarks").
 
 - The **beam model** (Table 6.1) explains one range reading ``z`` given the expected
   range ``z*`` (from ray casting in an :class:`~robotsense.grid.OccupancyGrid`) as a
@@ -12,9 +11,11 @@ ALGORITHMS.md, "Beam model", "Likelihood field", "Landmarks").
 - The **likelihood field** (Table 6.3) looks only at the end point of every beam and
   at its distance to the nearest obstacle; it is smooth in the pose and cheap, which
   makes it the model of scan matching.
-- The **landmark model** (seed 003, ``landmark_detection_model``) scores a detection
-  ``(i, d, α)`` of a known landmark; :func:`trilaterate` and
-  :func:`triangulate_bearings` recover a position from distances or bearings alone.
+- The **landmark model** (:func:`landmark_detection_model`, Section 6.6 in a detection
+  form with false positives) scores a detection ``(i, d, α)`` of a known landmark;
+  :func:`trilaterate`, :func:`triangulate_bearings` and
+  :func:`triangulate_three_bearings` recover a position (and a heading) from distances
+  or bearings alone.
 
 Scans are arrays ``(..., k)`` of ``k`` ranges (m) with beam angles ``angles`` ``(k,)``
 relative to the sensor heading (rad); poses are ``(..., 3)``. The models broadcast over
@@ -51,6 +52,7 @@ __all__ = [
     "beam_model",
     "beam_range_finder_model",
     "landmark_detection_model",
+    "landmark_detection_model_identity",
     "landmark_measurement",
     "learn_intrinsic_parameters",
     "likelihood_field_model",
@@ -61,6 +63,7 @@ __all__ = [
     "p_short",
     "scan_match",
     "triangulate_bearings",
+    "triangulate_three_bearings",
     "trilaterate",
 ]
 
@@ -92,6 +95,19 @@ class BeamParams:
     w_hit, w_short, w_max, w_rand : float
         Mixture weights (the book's :math:`z_{hit}, z_{short}, z_{max}, z_{rand}`),
         each >= 0, summing to 1 (within 1e-9).
+    max_form : {"point", "density"}, optional
+        How the max-range part is written. ``"point"`` (the default, Thrun et al. 2005,
+        Eq. 6.10): :math:`p_{max}(z) = 1` for :math:`z \ge z_{max}`, a probability mass
+        added to densities in 1/m, so that a scan's log-likelihood ratios with max-range
+        readings change with the unit of length. ``"density"``: the mass is spread
+        uniformly over :math:`[z_{max}, z_{max} + z_{small}]`,
+        :math:`p_{max}(z) = 1/z_{small}` there and 0 beyond, a proper density (the whole
+        mixture integrates to 1 over :math:`[0, z_{max} + z_{small}]`). A sensor that
+        reports "no echo" as ``z_max`` (or as ``inf``) then needs its readings clipped
+        to ``z_max``.
+    z_small : float, optional
+        Width (m) of the max-range interval, > 0; required for ``max_form="density"``,
+        must be ``None`` for ``"point"``.
 
     Raises
     ------
@@ -106,8 +122,21 @@ class BeamParams:
     w_short: float
     w_max: float
     w_rand: float
+    max_form: str = "point"
+    z_small: float | None = None
 
     def __post_init__(self) -> None:
+        if self.max_form not in ("point", "density"):
+            raise ValueError(f"max_form must be 'point' or 'density' (got {self.max_form!r})")
+        if self.max_form == "density":
+            if self.z_small is None:
+                raise ValueError("z_small must be given (> 0) for max_form='density'")
+            z_small = _scalar(self.z_small, "z_small")
+            if not z_small > 0:
+                raise ValueError(f"z_small must be > 0 (got {z_small})")
+            object.__setattr__(self, "z_small", z_small)
+        elif self.z_small is not None:
+            raise ValueError("z_small must be None for max_form='point' (a point mass)")
         for name in ("z_max", "sigma_hit", "lambda_short"):
             value = _scalar(getattr(self, name), name)
             if not value > 0:
@@ -218,6 +247,10 @@ def _p_short(z: np.ndarray, ze: np.ndarray, p: BeamParams) -> np.ndarray:
 
 
 def _p_max(z: np.ndarray, p: BeamParams) -> np.ndarray:
+    if p.max_form == "density":
+        assert p.z_small is not None
+        inside = (z >= p.z_max) & (z <= p.z_max + p.z_small)
+        return np.where(inside, 1.0 / p.z_small, 0.0)
     return (z >= p.z_max).astype(float)
 
 
@@ -256,7 +289,8 @@ def p_hit(z: ArrayLike, z_exp: ArrayLike, params: BeamParams) -> float | np.ndar
 
     References
     ----------
-    Thrun, Burgard, Fox (2005), Eq. (6.4)-(6.6); ALGORITHMS.md, "Beam model".
+    Thrun, Burgard, Fox (2005), Eq. (6.4)-(6.6); the book page "Notation and
+    conventions", "Beam model".
     """
     p = _beam_params(params)
     z_arr, ze = _readings(z, z_exp, p)
@@ -298,12 +332,14 @@ def p_short(z: ArrayLike, z_exp: ArrayLike, params: BeamParams) -> float | np.nd
 
 
 def p_max(z: ArrayLike, params: BeamParams) -> float | np.ndarray:
-    r"""Point mass of a max-range reading (sensor failure).
+    r"""Point mass (or narrow uniform density) of a max-range reading (sensor failure).
 
     .. math:: p_{max}(z) = 1 \text{ if } z \ge z_{max}, \quad 0 \text{ otherwise}
 
-    A probability (not a density): readings at the maximum range are reported as
-    ``z_max`` (or more), and all of them carry this mass.
+    With ``params.max_form="point"`` (the default) a probability, not a density:
+    readings at the maximum range are reported as ``z_max`` (or more), and all of them
+    carry this mass. With ``max_form="density"`` the proper density
+    :math:`1/z_{small}` on :math:`[z_{max}, z_{max} + z_{small}]`, 0 elsewhere.
 
     Parameters
     ----------
@@ -407,9 +443,11 @@ def beam_model(z: ArrayLike, z_exp: ArrayLike, params: BeamParams) -> float | np
     .. math:: p(z \mid z^*) = w_{hit} p_{hit}(z) + w_{short} p_{short}(z)
               + w_{max} p_{max}(z) + w_{rand} p_{rand}(z)
 
-    A density on :math:`[0, z_{max})` plus the point mass :math:`w_{max}` at
-    :math:`z_{max}`: :math:`\int_0^{z_{max}} p\,dz + w_{max} = 1` (for :math:`z^* = 0`,
-    a sensor inside an obstacle, :math:`p_{short}` is empty and the total is
+    With ``params.max_form="point"`` (default) a density on :math:`[0, z_{max})` plus
+    the point mass :math:`w_{max}` at :math:`z_{max}`:
+    :math:`\int_0^{z_{max}} p\,dz + w_{max} = 1`; with ``max_form="density"`` a proper
+    density, :math:`\int_0^{z_{max} + z_{small}} p\,dz = 1` (for :math:`z^* = 0`, a
+    sensor inside an obstacle, :math:`p_{short}` is empty and the total is
     :math:`1 - w_{short}`).
 
     Parameters
@@ -432,7 +470,8 @@ def beam_model(z: ArrayLike, z_exp: ArrayLike, params: BeamParams) -> float | np
 
     References
     ----------
-    Thrun, Burgard, Fox (2005), Table 6.1 and Eq. (6.13); ALGORITHMS.md, "Beam model".
+    Thrun, Burgard, Fox (2005), Table 6.1 and Eq. (6.13); the book page "Notation and
+    conventions", "Beam model".
     """
     p = _beam_params(params)
     z_arr, ze = _readings(z, z_exp, p)
@@ -563,8 +602,8 @@ def beam_range_finder_model(
 
     References
     ----------
-    Thrun, Burgard, Fox (2005), Table 6.1; seed 003, "Beam-based Sensor Model"
-    ("determine expected distances by ray-tracing"); ALGORITHMS.md, "Beam model".
+    Thrun, Burgard, Fox (2005), Table 6.1 and Section 6.3.1 (expected ranges by ray
+    casting); the book page "Notation and conventions", "Beam model".
     """
     p = _beam_params(params)
     z, x, a, lead = _scan_pose_angles(scan, pose, angles)
@@ -592,7 +631,12 @@ def _scan_log_likelihood(z: np.ndarray, ze: np.ndarray, p: BeamParams) -> np.nda
     echo = z < zm
     # w_hit N(z; z*, s^2) / eta on [0, z_max]; w_max at z_max; w_rand / z_max below it
     hit_scale = np.where(z <= zm, p.w_hit / math.sqrt(2.0 * math.pi * s * s), 0.0)
-    floor = np.where(echo, p.w_rand / zm, p.w_max)
+    if p.max_form == "density":
+        assert p.z_small is not None
+        at_max = p.w_max / p.z_small
+        floor = np.where(echo, p.w_rand / zm, np.where(z <= zm + p.z_small, at_max, 0.0))
+    else:
+        floor = np.where(echo, p.w_rand / zm, p.w_max)
     q = ze - z
     q *= q
     q *= -0.5 / (s * s)
@@ -635,7 +679,7 @@ def learn_intrinsic_parameters(
     n_iter: int = 200,
     tol: float = 1e-10,
     *,
-    m_step: str = "book",
+    m_step: str = "exact",
 ) -> tuple[BeamParams, np.ndarray]:
     r"""Fit the beam model's parameters to readings with known expected ranges (EM).
 
@@ -647,8 +691,8 @@ def learn_intrinsic_parameters(
 
     **weighted by the current mixture weights** :math:`w_c`. (The book's Table 6.2
     normalises the unweighted :math:`p_c`, which leaves the weights out; that is not EM
-    for a mixture and does not converge to the maximum likelihood.) M-step
-    (``m_step="book"``, the formulas of Table 6.2 and ALGORITHMS.md):
+    for a mixture and does not converge to the maximum likelihood.) The closed-form
+    M-step of Table 6.2 (``m_step="book"``) is
 
     .. math:: w_c = \frac{1}{N}\sum_i e_{c,i}, \quad
               \sigma_{hit}^2 = \frac{\sum_i e_{hit,i}(z_i - z^*_i)^2}{\sum_i e_{hit,i}},
@@ -660,9 +704,12 @@ def learn_intrinsic_parameters(
     :math:`[0, z^*]`, so they are exact only when :math:`\sigma_{hit} \ll z^*,
     z_{max} - z^*` and :math:`\lambda_{short} z^* \gg 1`; otherwise
     :math:`\lambda_{short}` comes out too large (the mean of a truncated exponential is
-    below :math:`1/\lambda`). ``m_step="exact"`` maximises the truncated densities'
-    part of the expected log-likelihood numerically instead (bounded 1-D searches in
-    :math:`\ln\sigma` and :math:`\ln\lambda`), which is true EM.
+    below :math:`1/\lambda`): truncated-exponential short readings with a true
+    :math:`\lambda_{short} = 0.70` on :math:`z^*` of a few metres come back as about 1.2.
+    ``m_step="exact"`` (the default) keeps the weights' update and maximises the
+    truncated densities' part of the expected log-likelihood numerically (bounded 1-D
+    searches in :math:`\ln\sigma` and :math:`\ln\lambda`), which is true EM and
+    returns about 0.7 on the same data; ``"book"`` is kept to show the bias.
 
     The log-likelihood never decreases from one iteration to the next: a book update
     of :math:`\sigma_{hit}` or :math:`\lambda_{short}` that would lower its part of the
@@ -682,8 +729,9 @@ def learn_intrinsic_parameters(
         Maximum number of iterations, >= 1.
     tol : float, optional
         Stop when the log-likelihood rises by at most ``tol * max(1, |L|)``, >= 0.
-    m_step : {"book", "exact"}, optional
-        The update of ``sigma_hit`` and ``lambda_short`` (see above).
+    m_step : {"exact", "book"}, optional
+        The update of ``sigma_hit`` and ``lambda_short`` (see above); default
+        ``"exact"``.
 
     Returns
     -------
@@ -702,8 +750,8 @@ def learn_intrinsic_parameters(
 
     References
     ----------
-    Thrun, Burgard, Fox (2005), Table 6.2 and Section 6.3.3; seed 003, "Approximation"
-    ("maximize log likelihood of the data"); ALGORITHMS.md, "Beam model".
+    Thrun, Burgard, Fox (2005), Table 6.2 and Section 6.3.3; the book page "Notation and
+    conventions", "Beam model".
     """
     p = _beam_params(init, "init")
     if m_step not in ("book", "exact"):
@@ -721,8 +769,7 @@ def learn_intrinsic_parameters(
     n = z_arr.size
     zm = p.z_max
     resid2 = (z_arr - ze) ** 2
-    fixed = BeamParams(zm, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0)
-    c_max, c_rand = _p_max(z_arr, fixed), _p_rand(z_arr, fixed)
+    c_max, c_rand = _p_max(z_arr, p), _p_rand(z_arr, p)
 
     def dens_hit(sigma: float) -> np.ndarray:
         return _p_hit(z_arr, ze, BeamParams(zm, sigma, 1.0, 1.0, 0.0, 0.0, 0.0))
@@ -772,7 +819,9 @@ def learn_intrinsic_parameters(
             lam = _m_update(lam, lam_new, lambda v, e1=e[1]: q_short(v, e1), m_step)
         c_hit, c_short = dens_hit(sigma), dens_short(lam)
     w = w / w.sum()
-    fitted = BeamParams(zm, sigma, lam, *(float(v) for v in w))
+    fitted = BeamParams(
+        zm, sigma, lam, *(float(v) for v in w), max_form=p.max_form, z_small=p.z_small
+    )
     return fitted, np.asarray(history)
 
 
@@ -907,8 +956,8 @@ def likelihood_field_model(
 
     References
     ----------
-    Thrun, Burgard, Fox (2005), Table 6.3; seed 003, "Scan-based Model", "Likelihood
-    field"; ALGORITHMS.md, "Likelihood field".
+    Thrun, Burgard, Fox (2005), Table 6.3; the book page "Notation and conventions",
+    "Likelihood field".
     """
     if not isinstance(grid, OccupancyGrid):
         raise ValueError(f"grid must be an OccupancyGrid (got {type(grid).__name__})")
@@ -1160,9 +1209,9 @@ def scan_match(
 
     References
     ----------
-    Thrun, Burgard, Fox (2005), Section 6.4; seed 003 and 004, "Scan Matching"
-    ("extract likelihood field from first scan and use it to match second scan");
-    ALGORITHMS.md, "Likelihood field".
+    Thrun, Burgard, Fox (2005), Section 6.4 (the likelihood field, built here from the
+    first scan's end points); the book page "Notation and conventions",
+    "Likelihood field".
     """
     zm = _scalar(z_max, "z_max")
     if not zm > 0:
@@ -1284,7 +1333,8 @@ def landmark_measurement(x: ArrayLike, landmarks: ArrayLike, i: ArrayLike) -> np
 
     References
     ----------
-    Seed 003, "Probabilistic Model" (lines 2-3 of ``landmark_detection_model``).
+    Thrun, Burgard, Fox (2005), Section 6.6 (the expected range and bearing of a
+    feature).
     """
     xp = require_shape(x, "x", (3,))
     m = _landmarks(landmarks)
@@ -1311,16 +1361,26 @@ def landmark_detection_model(
     z_fp: float,
     d_max: float,
 ) -> float | np.ndarray:
-    r"""Likelihood of a landmark detection ``z = (i, d, α)`` at pose ``x`` (seed 003).
+    r"""Likelihood of a landmark detection ``z = (i, d, α)`` at pose ``x``.
 
     .. math::
         p_{det} &= \mathcal N(\hat d - d; 0, \sigma_d^2)\,
                    \mathcal N(\operatorname{wrap}(\hat\alpha - \alpha); 0, \sigma_\alpha^2) \\
-        p(z \mid x, m) &= z_{det}\, p_{det} + z_{fp}\, \frac{1}{2\pi d_{max}}
+        p(z \mid x, m) &= z_{det}\, p_{det} + z_{fp}\, P_{uniform}, \qquad
+        P_{uniform} = \frac{1}{2\pi d_{max}}
 
     with :math:`\hat d, \hat\alpha` of :func:`landmark_measurement`: a detection of the
-    right landmark with Gaussian noise in distance and bearing, or a false positive
+    right landmark with Gaussian noise in distance and bearing (probability
+    :math:`z_{det}`), or a false positive (probability :math:`z_{fp} = 1 - z_{det}`)
     uniform over distances :math:`[0, d_{max}]` and bearings :math:`[-\pi, \pi)`.
+
+    This is the form of the course and of its assignment: the false positive's
+    identity is not scored, so the result is a density over :math:`(d, \alpha)` for the
+    reported :math:`i`. A false positive reports one of the :math:`N` landmarks at
+    random; :func:`landmark_detection_model_identity` includes that factor,
+    :math:`P_{uniform} = 1/(2\pi d_{max} N)`, which makes the mixture a distribution
+    over :math:`(i, d, \alpha)`. The two differ in the weight of the floor against the
+    Gaussian part by the factor :math:`N`.
 
     Parameters
     ----------
@@ -1334,7 +1394,8 @@ def landmark_detection_model(
     var_d, var_alpha : float
         Variances of the distance (m²) and bearing (rad²) noise, > 0.
     z_det, z_fp : float
-        Weights of a true detection and of a false positive, in ``[0, 1]``.
+        Probabilities of a true detection and of a false positive, in ``[0, 1]``, with
+        ``z_det + z_fp = 1`` (within 1e-9).
     d_max : float
         Maximum detection distance (m), > 0.
 
@@ -1346,14 +1407,57 @@ def landmark_detection_model(
     Raises
     ------
     ValueError
-        For bad shapes, indices that are not landmarks, a negative distance, or a
-        parameter outside its range (naming it).
+        For bad shapes, indices that are not landmarks, a negative distance, a
+        parameter outside its range or ``z_det + z_fp != 1`` (naming it).
 
     References
     ----------
-    Seed 003, "Probabilistic Model" (``landmark_detection_model``); Thrun, Burgard, Fox
-    (2005), Section 6.6; ALGORITHMS.md, "Landmarks".
+    Thrun, Burgard, Fox (2005), Section 6.6 (the feature-based measurement model, here
+    in its detection form with false positives); the book page "Notation and
+    conventions", "Landmarks".
     """
+    return _landmark_detection(z, x, landmarks, var_d, var_alpha, z_det, z_fp, d_max, False)
+
+
+def landmark_detection_model_identity(
+    z: ArrayLike,
+    x: ArrayLike,
+    landmarks: ArrayLike,
+    var_d: float,
+    var_alpha: float,
+    z_det: float,
+    z_fp: float,
+    d_max: float,
+) -> float | np.ndarray:
+    r""":func:`landmark_detection_model` with the false positive's identity scored.
+
+    .. math:: p(z \mid x, m) = z_{det}\, p_{det} + z_{fp}\, \frac{1}{2\pi d_{max} N}
+
+    A false positive reports one of the :math:`N` = ``len(landmarks)`` identities at
+    random, so its probability is spread over :math:`N \cdot [0, d_{max}] \cdot
+    [-\pi, \pi)`; with this factor the false-positive term sums (over :math:`i`) and
+    integrates (over :math:`d, \alpha`) to :math:`z_{fp}`. Parameters, returns and
+    errors as :func:`landmark_detection_model`.
+
+    References
+    ----------
+    Thrun, Burgard, Fox (2005), Section 6.6; the book page "Notation and conventions",
+    "Landmarks".
+    """
+    return _landmark_detection(z, x, landmarks, var_d, var_alpha, z_det, z_fp, d_max, True)
+
+
+def _landmark_detection(
+    z: ArrayLike,
+    x: ArrayLike,
+    landmarks: ArrayLike,
+    var_d: float,
+    var_alpha: float,
+    z_det: float,
+    z_fp: float,
+    d_max: float,
+    per_identity: bool,
+) -> float | np.ndarray:
     zz = require_shape(z, "z", (3,))
     xp = require_shape(x, "x", (3,))
     m = _landmarks(landmarks)
@@ -1367,6 +1471,10 @@ def landmark_detection_model(
     for name, value in (("z_det", zd), ("z_fp", zf)):
         if not 0 <= value <= 1:
             raise ValueError(f"{name} must be in [0, 1] (got {value})")
+    if abs(zd + zf - 1.0) > _WEIGHT_TOL:
+        raise ValueError(
+            f"z_det + z_fp must be 1: a detection is true or a false positive (got {zd + zf!r})"
+        )
     dm = _scalar(d_max, "d_max")
     if not dm > 0:
         raise ValueError(f"d_max must be > 0 (got {dm})")
@@ -1389,7 +1497,8 @@ def landmark_detection_model(
     p_det = np.asarray(prob_normal(d_hat - zb[..., 1], vd)) * np.asarray(
         prob_normal(_wrap(a_hat - zb[..., 2]), va)
     )
-    return scalar_or_array(zd * p_det + zf / (2.0 * math.pi * dm))
+    n_id = m.shape[0] if per_identity else 1
+    return scalar_or_array(zd * p_det + zf / (2.0 * math.pi * dm * n_id))
 
 
 def trilaterate(a: ArrayLike, d1: ArrayLike, d2: ArrayLike) -> np.ndarray:
@@ -1423,7 +1532,8 @@ def trilaterate(a: ArrayLike, d1: ArrayLike, d2: ArrayLike) -> np.ndarray:
 
     References
     ----------
-    Seed 003, "Distances Only, No Uncertainty"; ALGORITHMS.md, "Landmarks".
+    Siegwart, Nourbakhsh, Scaramuzza (2011), Chapter 5 (positioning beacon systems);
+    the book page "Notation and conventions", "Landmarks".
     """
     a_arr = require_positive(a, "a")
     r1 = require_nonnegative(d1, "d1")
@@ -1456,11 +1566,12 @@ def triangulate_bearings(
     (:math:`a \times b = a_x b_y - a_y b_x`, :math:`u_1 \times u_2 = \sin(\phi_2 - \phi_1)`).
     Geometrically: :math:`p` is the apex of the triangle :math:`(p, m_1, m_2)` whose
     angle at :math:`p` is :math:`\gamma = \beta_2 - \beta_1`; the ranges obey the law
-    of cosines of seed 003, :math:`|m_1 - m_2|^2 = r_1^2 + r_2^2 - 2 r_1 r_2 \cos\gamma`,
+    of cosines, :math:`|m_1 - m_2|^2 = r_1^2 + r_2^2 - 2 r_1 r_2 \cos\gamma`,
     and, by the law of sines, :math:`r_1 = |m_1 - m_2|\sin\angle m_2 / \sin\gamma`.
     Without the heading, two bearings fix only :math:`\gamma`, and :math:`p` can be
     anywhere on a circular arc through :math:`m_1, m_2` (inscribed-angle theorem); a
-    third landmark (seed 003, "Bearings Only") or the heading removes the ambiguity.
+    third landmark (:func:`triangulate_three_bearings`) or the heading removes the
+    ambiguity.
 
     Parameters
     ----------
@@ -1485,8 +1596,8 @@ def triangulate_bearings(
 
     References
     ----------
-    Seed 003, "Bearings Only, No Uncertainty" (law of cosines); Thrun, Burgard, Fox
-    (2005), Section 6.6; ALGORITHMS.md, "Landmarks".
+    Thrun, Burgard, Fox (2005), Section 6.6; the book page "Notation and conventions",
+    "Landmarks".
     """
     m1 = require_shape(landmark1, "landmark1", (2,))
     m2 = require_shape(landmark2, "landmark2", (2,))
@@ -1514,3 +1625,89 @@ def triangulate_bearings(
     px = np.where(ok, m1x - r1 * u1x, np.nan)
     py = np.where(ok, m1y - r1 * u1y, np.nan)
     return np.stack([px, py], axis=-1)
+
+
+def triangulate_three_bearings(landmarks: ArrayLike, bearings: ArrayLike) -> np.ndarray:
+    r"""Pose ``(x, y, θ)`` from the bearings to three known landmarks, heading unknown.
+
+    Bearings :math:`\beta_k` are relative to the unknown heading, so only their
+    differences :math:`\gamma_{12} = \beta_2 - \beta_1` and
+    :math:`\gamma_{23} = \beta_3 - \beta_2` carry information about the position. By
+    the inscribed-angle theorem the points that see the chord :math:`m_1 m_2` under the
+    signed angle :math:`\gamma_{12}` lie on a circle through :math:`m_1, m_2` whose
+    centre :math:`c_{12}` sees the chord under :math:`2\gamma_{12}`; in complex
+    numbers,
+
+    .. math:: c_{12} = \frac{m_1 e^{2i\gamma_{12}} - m_2}{e^{2i\gamma_{12}} - 1},
+              \qquad
+              c_{23} = \frac{m_2 e^{2i\gamma_{23}} - m_3}{e^{2i\gamma_{23}} - 1}.
+
+    Both circles pass through :math:`m_2`; the robot is their other intersection, the
+    mirror image of :math:`m_2` in the line :math:`c_{12} c_{23}`:
+    :math:`p = c_{12} + u^2\,\overline{(m_2 - c_{12})}`,
+    :math:`u = (c_{23} - c_{12})/|c_{23} - c_{12}|`. The heading follows from any
+    bearing, :math:`\theta = \operatorname{atan2}(m_{1,y} - p_y, m_{1,x} - p_x) - \beta_1`
+    (wrapped). The law of cosines on the three triangles :math:`(p, m_j, m_k)` gives
+    the same point.
+
+    Parameters
+    ----------
+    landmarks : array_like, shape (3, 2)
+        Positions of the three landmarks (m), not on one line.
+    bearings : array_like, shape (..., 3)
+        Bearings to them relative to the (unknown) heading (rad).
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 3)
+        The pose; NaN where it is not determined: the robot on the circle through the
+        three landmarks (both circles coincide), a bearing difference of 0 or π (a
+        circle degenerates into the line through two landmarks), or bearings that no
+        position explains (the intersection sees a chord under ``γ - π``).
+
+    Raises
+    ------
+    ValueError
+        If ``landmarks`` is not ``(3, 2)``, the landmarks are collinear, or
+        ``bearings`` is not ``(..., 3)`` or not finite.
+
+    References
+    ----------
+    Thrun, Burgard, Fox (2005), Section 6.6; Siegwart, Nourbakhsh, Scaramuzza (2011),
+    Chapter 5 (positioning beacon systems).
+    """
+    m = require_shape(landmarks, "landmarks", (2,))
+    if m.shape != (3, 2):
+        raise ValueError(f"landmarks must have shape (3, 2) (got shape {m.shape})")
+    b = require_shape(bearings, "bearings", (3,))
+    mc = m[:, 0] + 1j * m[:, 1]
+    area2 = ((mc[1] - mc[0]).conjugate() * (mc[2] - mc[0])).imag
+    if abs(area2) <= 1e-12 * max(1.0, float(np.abs(mc - mc[0]).max()) ** 2):
+        raise ValueError("landmarks must not lie on one line (the circles would not meet)")
+    g12 = _wrap(b[..., 1] - b[..., 0])
+    g23 = _wrap(b[..., 2] - b[..., 1])
+
+    def centre(a: complex, c: complex, g: np.ndarray) -> np.ndarray:
+        rot = np.exp(2j * g)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return (a * rot - c) / (rot - 1.0)
+
+    c12 = centre(mc[0], mc[1], g12)
+    c23 = centre(mc[1], mc[2], g23)
+    d = c23 - c12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = d / np.abs(d)
+        p = c12 + u * u * np.conj(mc[1] - c12)
+    scale = float(np.abs(mc - mc[1]).max())
+    ok = np.isfinite(p) & (np.abs(d) > 1e-9 * scale) & (np.abs(p - mc[1]) > 1e-9 * scale)
+    p = np.where(ok, p, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        seen12 = np.angle((mc[1] - p) / (mc[0] - p))
+        seen23 = np.angle((mc[2] - p) / (mc[1] - p))
+    # the intersection must see both chords under +γ (not γ - π: the other arc)
+    ok &= np.abs(_wrap(seen12 - g12)) < 0.5 * np.pi
+    ok &= np.abs(_wrap(seen23 - g23)) < 0.5 * np.pi
+    theta = _wrap(np.angle(mc[0] - p) - b[..., 0])
+    out = np.stack([p.real, p.imag, np.asarray(theta)], axis=-1)
+    out[~ok] = np.nan
+    return out

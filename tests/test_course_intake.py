@@ -296,10 +296,19 @@ def test_read_untrusted_refuses_a_folder_named_ipynb_instead_of_raising(tmp_path
 
 # ------------------------------------------------------------------------ restructure
 def _cell(source, gid=None, kind="code"):
+    """A cell; a graded one carries the release's nbgrader metadata of ``gid`` (if any)."""
     make = v4.new_code_cell if kind == "code" else v4.new_markdown_cell
     cell = make(source)
     if gid is not None:
-        cell.metadata["nbgrader"] = {"grade_id": gid, "grade": False, "solution": True}
+        released = {
+            c.metadata["nbgrader"]["grade_id"]: c.metadata["nbgrader"]
+            for prefix in ("f", "g")
+            for c in release_notebook(prefix).cells
+            if "nbgrader" in c.metadata
+        }
+        cell.metadata["nbgrader"] = copy.deepcopy(
+            released.get(gid, {"grade_id": gid, "grade": False, "solution": True})
+        )
     return cell
 
 

@@ -121,6 +121,8 @@ def _created_before(options: list[str], index: int) -> set[str]:
 @pytest.fixture(params=[None, BASE_UID + 3], ids=["as-user", "as-root-uid"])
 def command(request, tmp_path):
     kernel_dir = tmp_path / "slot-3" / "kernels" / "kernel-abc"
+    (kernel_dir / "ipc").mkdir(parents=True)
+    (kernel_dir / "connection.json").write_text("{}")
     uid = request.param
     return bwrap_command(KERNEL, kernel_dir, BINDS, uid), kernel_dir, uid
 
@@ -135,12 +137,20 @@ def test_bwrap_command_cuts_the_network_pids_and_dies_with_its_parent(command):
         assert flag not in options
 
 
-def test_bwrap_command_kernel_dir_is_the_only_writable_bind(command):
+def test_bwrap_command_kernel_dir_is_a_sized_tmpfs_and_only_its_ipc_is_a_writable_bind(command):
     cmd, kernel_dir, _ = command
     options, _ = _split(cmd)
     mounts = _mounts(options)
     writable = [(src, dst) for _, opt, src, dst in mounts if opt == "--bind"]
-    assert writable == [(str(kernel_dir), str(kernel_dir))]
+    assert writable == [(str(kernel_dir / "ipc"), str(kernel_dir / "ipc"))]
+    tmpfs = options.index("--tmpfs", options.index("/tmp") + 1)
+    assert options[tmpfs + 1] == str(kernel_dir)
+    assert options[tmpfs - 2 : tmpfs] == ["--size", str(Limits().disk_bytes)]
+    # the host's ipc folder and connection file are mounted into the tmpfs, after it
+    (ipc_at,) = [i for i, _, src, _ in mounts if src == str(kernel_dir / "ipc")]
+    (conn_at,) = [i for i, o, src, _ in mounts if src.endswith("connection.json")]
+    assert tmpfs < ipc_at and tmpfs < conn_at
+    assert options[conn_at] == "--ro-bind"
     read_only = {src for _, opt, src, dst in mounts if opt == "--ro-bind" and src == dst}
     assert set(BINDS) <= read_only
     assert {"/usr", "/etc"} <= read_only
@@ -152,8 +162,9 @@ def test_bwrap_command_makes_each_ancestor_of_a_bind_0755_before_it(command):
     cmd, kernel_dir, _ = command
     options, _ = _split(cmd)
     for i, opt in enumerate(options):
-        if opt == "--dir":
-            assert options[i - 2 : i] == ["--perms", "0755"], f"--dir {options[i + 1]}"
+        if opt == "--dir":  # the kernel's own folders (in its tmpfs) are writable by it
+            mode = "0777" if Path(options[i + 1]).parent == kernel_dir else "0755"
+            assert options[i - 2 : i] == ["--perms", mode], f"--dir {options[i + 1]}"
     for index, _, _, dst in _mounts(options):
         made = _created_before(options, index)
         for parent in Path(dst).parents:
@@ -299,6 +310,8 @@ def test_kernel_env_holds_nothing_of_the_parent_environment(tmp_path, monkeypatc
 
 
 # ------------------------------------------------------------------ a real sandbox run
+#: The kernel's writable space in the real runs (small, so filling it is quick).
+DISK = 16 * 2**20
 PROBE = r"""
 import errno, json, os, socket, sys
 secret, other = sys.argv[1], sys.argv[2]
@@ -327,8 +340,25 @@ r["tmpdir"] = attempt(lambda: write(os.path.join(os.environ.get("TMPDIR", "/none
 r["uid"], r["gid"], r["groups"] = os.getuid(), os.getgid(), os.getgroups()
 r["pids"] = sorted(int(p) for p in os.listdir("/proc") if p.isdigit())
 r["env"] = sorted(os.environ)
+r["ipc"] = attempt(lambda: write(os.path.join(os.path.dirname(os.getcwd()), "ipc", "sock")))
+def fill():
+    # many files, each well under the per-file limit, until the kernel's space is full
+    chunk = b"\0" * 2**20
+    total = 0
+    for i in range(4 * DISK // len(chunk)):
+        try:
+            with open(f"fill-{i}.bin", "wb") as f:
+                f.write(chunk)
+            total += len(chunk)
+        except OSError as exc:
+            return total, errno.errorcode.get(exc.errno, str(exc.errno))
+    return total, "ok"
+r["filled"], r["fill_error"] = fill()
+for name in os.listdir("."):
+    if name.startswith("fill-"):
+        os.remove(name)
 print(json.dumps(r))
-"""
+""".replace("DISK", str(DISK))
 
 needs_bwrap = pytest.mark.skipif(not sandbox.bwrap_works(), reason="bubblewrap cannot run here")
 as_root = os.geteuid() == 0
@@ -346,7 +376,7 @@ def _run_in_sandbox(tmp_path, monkeypatch, uid, python=sys.executable, binds=Non
         other = kernels / "kernel-other" / "secret.txt"
         other.parent.mkdir(parents=True)
         other.write_text("another student's work")
-        for sub in ("home", "work", "tmp"):
+        for sub in ("home", "work", "tmp", "ipc"):
             (kernel_dir / sub).mkdir(parents=True)
         kernel_dir.chmod(0o755)
         if uid is not None or runner:
@@ -359,6 +389,7 @@ def _run_in_sandbox(tmp_path, monkeypatch, uid, python=sys.executable, binds=Non
             kernel_dir,
             python_binds() if binds is None else binds,
             uid,
+            disk_bytes=DISK,
         )
         done = subprocess.run(
             [*runner, *cmd],
@@ -371,7 +402,9 @@ def _run_in_sandbox(tmp_path, monkeypatch, uid, python=sys.executable, binds=Non
         assert done.returncode == 0, done.stderr
         report = json.loads(done.stdout)
         report["kernel_dir"] = str(kernel_dir)
-        report["host_written"] = (kernel_dir / "work" / "written.txt").read_text()
+        written = kernel_dir / "work" / "written.txt"
+        report["host_written"] = written.read_text() if written.exists() else None
+        report["host_ipc"] = sorted(p.name for p in (kernel_dir / "ipc").iterdir())
         return report
     finally:
         shutil.rmtree(course, ignore_errors=True)
@@ -405,7 +438,19 @@ def test_real_sandbox_cannot_see_the_course_folder_or_another_kernel(report):
 @needs_bwrap
 def test_real_sandbox_kernel_dir_is_writable_and_the_cwd(report):
     assert report["cwd"] == str(Path(report["kernel_dir"]) / "work")
-    assert report["work"] == "x" and report["host_written"] == "x"
+    assert report["work"] == "x"
+    # the kernel's folder is a tmpfs: what it writes never reaches the grader's disk ...
+    assert report["host_written"] is None
+    # ... except the sockets it creates in ipc/, the one folder the worker shares with it
+    assert report["ipc"] == "ok" and report["host_ipc"] == ["sock"]
+
+
+@needs_bwrap
+def test_real_sandbox_many_files_under_the_file_limit_stop_at_the_disk_limit(report):
+    # issue 11: files each under the per-file limit filled the grader's disk ("database or
+    # disk is full" for everybody); now the kernel's tmpfs is full first
+    assert report["fill_error"] == "ENOSPC"
+    assert DISK - 2 * 2**20 <= report["filled"] <= DISK
 
 
 @needs_bwrap

@@ -15,6 +15,7 @@ from .. import __version__
 from . import collect as collect_mod
 from . import steps
 from .autograde import GradeOptions
+from .escape import printable
 from .layout import Course, CourseError
 from .sandbox import choose_mode
 
@@ -195,6 +196,10 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "Generate HTML feedback from the autograded submissions (nbgrader\n"
             "generate_feedback --force) into feedback/<student>/<assignment>/ and list the files.\n"
+            "Each student is done by a process of its own with a memory limit; a student whose\n"
+            "feedback fails is listed with the reason and the others get theirs (exit status 1\n"
+            "only when no page could be written). Scripts, event handlers and javascript: URLs\n"
+            "from the notebooks are removed from every page.\n"
             "The code of hidden tests (### BEGIN HIDDEN TESTS ... ### END HIDDEN TESTS) is left\n"
             "out: those cells show their remaining code and, for a failure, the last line of\n"
             "the error (the checker's message), not the traceback."
@@ -231,8 +236,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _shown(exc: Exception) -> str:
+    """An error message with the control characters of any file name in it escaped."""
+    return "\n".join(printable(line, 2000) for line in str(exc).split("\n"))
+
+
 def _print(*lines: str) -> None:
-    print("\n".join(lines), flush=True)
+    """Print ``lines``; what the terminal's encoding cannot show is written as an escape."""
+    text = "\n".join(lines)
+    encoding = getattr(sys.stdout, "encoding", None) or "utf-8"
+    try:
+        text.encode(encoding)
+    except (UnicodeEncodeError, LookupError):
+        text = text.encode(encoding, "backslashreplace").decode(encoding, "replace")
+    print(text, flush=True)
 
 
 def _cmd_release(course: Course, args: argparse.Namespace) -> int:
@@ -314,19 +331,23 @@ def _cmd_feedback(course: Course, args: argparse.Namespace) -> int:
         "autograded submissions; run `course grade` first",
         args.assignment,
     )
+    written = failed = 0
     for name in names:
-        files = steps.feedback(
+        report = steps.feedback_report(
             course,
             name,
             students=args.student,
             show_hidden_tests=args.show_hidden_tests,
             echo=args.verbose,
+            progress=sys.stderr.isatty(),
         )
-        folder = course.root / course.coursedir.feedback_directory
-        _print(f"Feedback for {name}: {len(files)} file(s) in {course.relative(folder)}/")
-        for f in files:
-            _print(f"  {course.relative(f)}")
+        _print(steps.format_feedback(course, report))
+        written += len(report.files)
+        failed += len(report.failed)
     _print("Open a file in a browser, or send each student the files of their folder.")
+    if failed and not written:
+        print("course feedback: error: no feedback could be written", file=sys.stderr)
+        return EXIT_FAILED
     return EXIT_OK
 
 
@@ -371,13 +392,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         course = Course(args.course_dir)
         return COMMANDS[args.command](course, args)
     except CourseError as exc:
-        print(f"course {args.command}: error: {exc}", file=sys.stderr)
+        print(f"course {args.command}: error: {_shown(exc)}", file=sys.stderr)
         return EXIT_USAGE
     except steps.StepFailed as exc:
-        print(f"course {args.command}: error: {exc}", file=sys.stderr)
+        print(f"course {args.command}: error: {_shown(exc)}", file=sys.stderr)
         return EXIT_FAILED
     except OSError as exc:
-        print(f"course {args.command}: error: {exc}", file=sys.stderr)
+        print(f"course {args.command}: error: {_shown(exc)}", file=sys.stderr)
         return EXIT_FAILED
     except KeyboardInterrupt:
         print(f"course {args.command}: interrupted", file=sys.stderr)

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
+from .escape import printable
 from .layout import Course, CourseError, is_valid_student_id
 
 #: Larger files are skipped (a notebook with many figures is a few MiB).
@@ -134,8 +135,9 @@ def match_name(name: str, notebooks: Sequence[str]) -> tuple[str, str]:
     student = student_of(parts[0])
     if not is_valid_student_id(student):
         raise SkipFile(
-            f"odd student id {student!r} (allowed: letters, digits, '.', '-', starting with "
-            f"a letter or digit; the id is the part before the first '_'); {NAMING_RULE}"
+            f"odd student id '{printable(student, 80)}' (allowed: letters, digits, '.', '-', "
+            f"starting with a letter or digit; the id is the part before the first '_'); "
+            f"{NAMING_RULE}"
         )
     if len(notebooks) == 1:
         return student, notebooks[0]
@@ -152,14 +154,22 @@ def match_name(name: str, notebooks: Sequence[str]) -> tuple[str, str]:
 
 
 def _looks_like_notebook(data: bytes) -> str | None:
-    """None if ``data`` reads as a notebook, else the reason it does not."""
-    import nbformat
+    """None if ``data`` reads as a notebook, else the reason it does not.
+
+    Only the outline is checked (UTF-8 JSON, an object with a list of cells or worksheets):
+    what is inside, such as damaged nbgrader metadata, is repaired when it is graded.
+    """
+    import json
 
     try:
-        nb = nbformat.reads(data.decode("utf-8"), as_version=4)
-    except Exception as exc:
+        raw = json.loads(data.decode("utf-8-sig"))
+    except (UnicodeDecodeError, ValueError) as exc:
         return f"not a readable notebook ({type(exc).__name__})"
-    if not isinstance(nb.get("cells"), list):
+    except RecursionError:
+        return "not a readable notebook (JSON nested too deeply)"
+    if not isinstance(raw, dict):
+        return "not a readable notebook (not a JSON object)"
+    if not isinstance(raw.get("cells"), list) and not isinstance(raw.get("worksheets"), list):
         return "not a readable notebook (no cells)"
     return None
 
@@ -334,12 +344,13 @@ def format_report(course: Course, report: CollectReport, dry_run: bool = False) 
         f"{course.relative(course.root / course.coursedir.submitted_directory)}/:"
     ]
     for student, notebook, name in report.collected:
-        lines.append(f"  {student:<12} {notebook}.ipynb  <- {name}")
+        lines.append(f"  {printable(student, 80):<12} {notebook}.ipynb  <- {printable(name)}")
     for student, backup in report.backups:
         verb_b = "would move" if dry_run else "moved"
-        lines.append(f"  {student}: earlier submission {verb_b} to {course.relative(backup)}/")
+        where = printable(course.relative(backup), 300)
+        lines.append(f"  {printable(student, 80)}: earlier submission {verb_b} to {where}/")
     if report.skipped:
         lines.append(f"Skipped {len(report.skipped)} file(s):")
         for item in report.skipped:
-            lines.append(f"  {item.name}: {item.reason}")
+            lines.append(f"  {printable(item.name)}: {printable(item.reason, 1000)}")
     return "\n".join(lines)

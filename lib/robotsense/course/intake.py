@@ -10,35 +10,63 @@ what was handed in                       what is graded
 a notebook                               the notebook, rebuilt (see below)
 nbformat 3 (or older)                    the notebook converted to format 4
 missing, empty, not JSON, a zip, JSON    the blank release notebook (every test cell 0)
-that is not a notebook
+that is not a notebook, a symbolic link,
+over 64 MiB, too big to read in memory
 renamed (one expected notebook missing,  that notebook, under its expected name
 one unexpected notebook holding its
 graded cells)
 extra notebooks and other files          nothing (they are listed in the notes)
 =======================================  ==================================================
 
-Rebuilding keeps code, markdown and raw cells with their source and nbgrader metadata and
-drops everything else (outputs, attachments, odd fields). Graded cells go back into the
-release's order (cells a student added stay after the graded cell they followed); a
-repeated ``grade_id`` keeps its metadata only the first time; nbgrader metadata with an id
-the release does not have is dropped; the kernelspec is the release's. Every change is
-written down in the notes, which :func:`intake` returns and puts into a markdown cell at
-the top of the graded notebook, so the student's feedback says what happened.
+Rebuilding keeps code, markdown and raw cells with their source and drops everything else
+(outputs, attachments, odd fields). The nbgrader metadata of a graded cell is the
+release's, whatever the hand-in holds there (points as a string, a forged checksum, a
+``grade`` flag on a solution cell, structures nested hundreds deep): only its
+``grade_id`` is read, and a cell whose type was changed gets the release's type back.
+Graded cells go back into the release's order (cells a student added stay after the
+graded cell they followed); a repeated ``grade_id`` keeps its metadata only the first
+time; nbgrader metadata without a ``grade_id`` of the release is dropped; the kernelspec
+is the release's. A ``timestamp.txt`` that is not a time stamp is replaced by the time the
+file was written. Every change is written down in the notes, which :func:`intake` returns
+and puts into a markdown cell at the top of the graded notebook, so the student's feedback
+says what happened. File names in the notes are shown with :func:`.escape.printable`.
+
+Notebooks over :data:`SLIM_ABOVE_BYTES` are parsed in a child process with a memory limit,
+which keeps only what is graded, so a file of millions of tiny JSON values cannot exhaust
+the grader's memory. :func:`intake` never raises because of what a hand-in holds: if
+anything goes wrong, the student is graded as the blank release with a note that says why.
 """
 
 from __future__ import annotations
 
+import io
 import json
-import shutil
+import subprocess
+import sys
 import zipfile
 from dataclasses import dataclass, field
+from datetime import UTC, datetime
 from pathlib import Path
 
 import nbformat
 
+from .escape import printable
+
 #: Files larger than this are not read as notebooks.
 MAX_NOTEBOOK_BYTES = 64 * 2**20
+#: Larger notebooks are first reduced to their cells' sources by a child process.
+SLIM_ABOVE_BYTES = 8 * 2**20
+#: Address-space limit and time limit (s) of that child process.
+SLIM_MEMORY_BYTES = 2 * 2**30
+SLIM_TIMEOUT = 300.0
+#: At most this many names are listed in one note ("and N more").
+MAX_LISTED = 20
+#: At most this many unexpected notebooks are read to find a renamed one.
+MAX_RENAME_CANDIDATES = 8
+#: nbgrader metadata deeper than this is not copied (only its grade_id is read).
+MAX_METADATA_DEPTH = 8
 NOTE = "[course] "
+TIMESTAMP_FORMAT = "%Y-%m-%d %H:%M:%S.%f UTC"
 
 
 @dataclass
@@ -52,50 +80,139 @@ class Intake:
         self.notes.append(NOTE + text)
 
 
+def _listing(names: list[str]) -> str:
+    shown = ", ".join(printable(n, 80) for n in names[:MAX_LISTED])
+    return shown + (f" and {len(names) - MAX_LISTED} more" if len(names) > MAX_LISTED else "")
+
+
+# --------------------------------------------------------------- the child that slims
+#: Run by ``python -I -S -c``: reads a notebook's bytes on stdin, limits its own memory
+#: first, writes on stdout the cells with only type, source and nbgrader grade_id.
+_SLIM_CHILD = r"""
+import json, resource, sys
+limit = int(sys.argv[1])
+resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+try:
+    raw = json.loads(sys.stdin.buffer.read().decode("utf-8-sig"))
+except RecursionError:
+    sys.exit(3)
+except (UnicodeDecodeError, ValueError):
+    sys.exit(4)
+except MemoryError:
+    sys.exit(5)
+def text(s):
+    if isinstance(s, list):
+        return "".join(x for x in s if isinstance(x, str))
+    return s if isinstance(s, str) else ""
+def slim(cell):
+    if not isinstance(cell, dict):
+        return None
+    out = {"cell_type": cell.get("cell_type") if isinstance(cell.get("cell_type"), str) else ""}
+    for key in ("source", "input"):
+        if key in cell:
+            out[key] = text(cell[key])
+    if isinstance(cell.get("level"), int):
+        out["level"] = cell["level"]
+    meta = cell.get("metadata")
+    nbg = meta.get("nbgrader") if isinstance(meta, dict) else None
+    gid = nbg.get("grade_id") if isinstance(nbg, dict) else None
+    out["metadata"] = {"nbgrader": {"grade_id": gid}} if isinstance(gid, str) else {}
+    return out
+def cells(value):
+    return [c for c in map(slim, value) if c] if isinstance(value, list) else value
+if isinstance(raw, dict):
+    keep = {k: raw[k] for k in ("nbformat", "nbformat_minor") if k in raw}
+    if "cells" in raw:
+        keep["cells"] = cells(raw["cells"])
+    if isinstance(raw.get("worksheets"), list):
+        keep["worksheets"] = [
+            {"cells": cells(w.get("cells"))} for w in raw["worksheets"] if isinstance(w, dict)
+        ]
+    raw = keep
+sys.stdout.write(json.dumps(raw))
+"""
+
+
+def _parse_in_child(data: bytes) -> tuple[object | None, str]:
+    """The JSON of ``data`` reduced to what is graded, parsed by a memory-limited child."""
+    cmd = [sys.executable, "-I", "-S", "-c", _SLIM_CHILD, str(SLIM_MEMORY_BYTES)]
+    try:
+        done = subprocess.run(
+            cmd, input=data, capture_output=True, timeout=SLIM_TIMEOUT, check=False
+        )
+    except subprocess.TimeoutExpired:
+        return None, f"could not be read within {SLIM_TIMEOUT:g} s"
+    reasons = {
+        3: "is not a notebook (JSON nested too deeply to read)",
+        4: "is not valid JSON",
+    }
+    if done.returncode != 0:
+        default = "is too large to read in memory (a limit of the grader)"
+        return None, reasons.get(done.returncode, default)
+    try:
+        return json.loads(done.stdout), ""
+    except (ValueError, RecursionError):
+        return None, "could not be read"
+
+
 def read_untrusted(path: Path) -> tuple[nbformat.NotebookNode | None, str]:
     """The notebook in ``path`` as format 4, or None and the reason it is not one.
 
     The reason is "" for a format-4 notebook and a note for a converted one.
     """
     try:
-        size = path.stat().st_size
+        st = path.lstat()
     except OSError as exc:
         return None, f"cannot be read ({exc.strerror})"
+    if path.is_symlink():
+        return None, "is a symbolic link (not followed)"
     if not path.is_file():
         return None, "is not a file"
+    size = st.st_size
     if size == 0:
         return None, "is an empty file"
     if size > MAX_NOTEBOOK_BYTES:
         return None, f"is larger than {MAX_NOTEBOOK_BYTES // 2**20} MB"
-    data = path.read_bytes()
-    if data[:4] == b"PK\x03\x04" or zipfile.is_zipfile(path):
+    try:
+        with open(path, "rb") as handle:
+            data = handle.read(MAX_NOTEBOOK_BYTES + 1)
+    except OSError as exc:
+        return None, f"cannot be read ({exc.strerror})"
+    if len(data) > MAX_NOTEBOOK_BYTES:  # it grew after the size was read
+        return None, f"is larger than {MAX_NOTEBOOK_BYTES // 2**20} MB"
+    if not data:
+        return None, "is an empty file"
+    if data[:4] == b"PK\x03\x04" or zipfile.is_zipfile(io.BytesIO(data)):
         return None, "is a zip archive, not a notebook"
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError:
         return None, "is not text (not UTF-8)"
-    try:
-        raw = json.loads(text)
-    except json.JSONDecodeError as exc:
-        return None, f"is not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})"
-    except RecursionError:
-        return None, "is not a notebook (JSON nested too deeply to read)"
-    try:  # lone surrogates (e.g. "\\ud800") are valid JSON but cannot be written as UTF-8
-        json.dumps(raw, ensure_ascii=False).encode("utf-8")
-    except UnicodeEncodeError:
-        fixed = json.dumps(raw, ensure_ascii=False).encode("utf-8", "replace").decode("utf-8")
-        raw = json.loads(fixed)
+    if len(data) > SLIM_ABOVE_BYTES:
+        raw, why = _parse_in_child(data)
+        if raw is None:
+            return None, why
+    else:
+        try:
+            raw = json.loads(text)
+        except json.JSONDecodeError as exc:
+            return None, f"is not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})"
+        except RecursionError:
+            return None, "is not a notebook (JSON nested too deeply to read)"
+    del data, text
     if not isinstance(raw, dict) or not ("cells" in raw or "worksheets" in raw):
         return None, "is JSON but not a notebook (no cells)"
     major = raw.get("nbformat")
-    if not isinstance(major, int):
+    if not isinstance(major, int) or isinstance(major, bool):
         return None, "is JSON but not a notebook (no nbformat number)"
     note = ""
     if major < 4:
         try:
-            raw = json.loads(nbformat.writes(nbformat.convert(nbformat.reads(text, major), 4)))
+            old = _old_cells_only(raw)
+            raw = json.loads(nbformat.writes(nbformat.convert(nbformat.from_dict(old), 4)))
         except Exception as exc:  # noqa: BLE001 - any failure: not a usable notebook
-            return None, f"is in notebook format {major} and could not be converted ({exc})"
+            why = printable(f"{type(exc).__name__}: {exc}", 120)
+            return None, f"is in notebook format {major} and could not be converted ({why})"
         note = f"was in notebook format {major}; converted to format 4"
     elif major > 4:
         return None, f"is in notebook format {major}, newer than this grader reads (4)"
@@ -105,10 +222,74 @@ def read_untrusted(path: Path) -> tuple[nbformat.NotebookNode | None, str]:
     return nb, note
 
 
+def _old_cells_only(raw: dict) -> dict:
+    """A notebook of format 3 with only what is graded (no outputs, no foreign metadata)."""
+    sheets = []
+    for sheet in raw.get("worksheets") or []:
+        if not isinstance(sheet, dict) or not isinstance(sheet.get("cells"), list):
+            continue
+        cells = []
+        for cell in sheet["cells"]:
+            if not isinstance(cell, dict) or not isinstance(cell.get("cell_type"), str):
+                continue
+            new = {"cell_type": cell["cell_type"], "metadata": _grade_meta(cell)}
+            for key in ("input", "source"):
+                if key in cell:
+                    new[key] = _clean(_text(cell[key]))
+            if cell["cell_type"] == "code":
+                new.update(language="python", outputs=[], collapsed=False)
+                new.setdefault("input", "")
+            else:
+                new.setdefault("source", "")
+            if cell["cell_type"] == "heading":
+                level = cell.get("level")
+                new["level"] = level if isinstance(level, int) and 1 <= level <= 6 else 1
+            cells.append(new)
+        sheets.append({"cells": cells, "metadata": {}})
+    return {"nbformat": 3, "nbformat_minor": 0, "metadata": {}, "worksheets": sheets}
+
+
+def _clean(text: str) -> str:
+    """``text`` writable as UTF-8 (a lone surrogate such as "\\ud800" becomes "?")."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return text.encode("utf-8", "replace").decode("utf-8")
+    return text
+
+
 def _text(source) -> str:
     if isinstance(source, list):
         return "".join(s for s in source if isinstance(s, str))
     return source if isinstance(source, str) else ""
+
+
+def _plain(value, depth: int = 0):
+    """A copy of a JSON value no deeper than MAX_METADATA_DEPTH; raise ValueError if deeper."""
+    if depth > MAX_METADATA_DEPTH:
+        raise ValueError("nested too deeply")
+    if isinstance(value, dict):
+        return {_clean(str(k)): _plain(v, depth + 1) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_plain(v, depth + 1) for v in value]
+    if isinstance(value, str):
+        return _clean(value)
+    if value is None or isinstance(value, bool | int | float):
+        return value
+    raise ValueError("not JSON")
+
+
+def _grade_meta(cell: dict) -> dict:
+    """The cell's metadata with only its nbgrader part (copied if plain, else its grade_id)."""
+    meta = cell.get("metadata")
+    nbg = meta.get("nbgrader") if isinstance(meta, dict) else None
+    if not isinstance(nbg, dict):
+        return {}
+    try:
+        return {"nbgrader": _plain(nbg)}
+    except ValueError:
+        gid = nbg.get("grade_id")
+        return {"nbgrader": {"grade_id": _clean(gid)}} if isinstance(gid, str) else {}
 
 
 def _rebuild(raw: dict) -> nbformat.NotebookNode | None:
@@ -118,22 +299,23 @@ def _rebuild(raw: dict) -> nbformat.NotebookNode | None:
     nb = nbformat.v4.new_notebook()
     meta = raw.get("metadata")
     if isinstance(meta, dict) and isinstance(meta.get("kernelspec"), dict):
-        nb.metadata["kernelspec"] = json.loads(json.dumps(meta["kernelspec"]))
+        try:
+            nb.metadata["kernelspec"] = _plain(meta["kernelspec"])
+        except ValueError:
+            nb.metadata["kernelspec"] = {"name": "(unreadable)"}
+    make = {
+        "code": nbformat.v4.new_code_cell,
+        "markdown": nbformat.v4.new_markdown_cell,
+        "raw": nbformat.v4.new_raw_cell,
+    }
     for cell in cells:
         if not isinstance(cell, dict):
             continue
         kind = cell.get("cell_type")
-        make = {
-            "code": nbformat.v4.new_code_cell,
-            "markdown": nbformat.v4.new_markdown_cell,
-            "raw": nbformat.v4.new_raw_cell,
-        }.get(kind)
-        if make is None:
+        if not isinstance(kind, str) or kind not in make:
             continue
-        new = make(_text(cell.get("source", "")))
-        meta = cell.get("metadata")
-        if isinstance(meta, dict) and isinstance(meta.get("nbgrader"), dict):
-            new.metadata["nbgrader"] = json.loads(json.dumps(meta["nbgrader"]))
+        new = make[kind](_clean(_text(cell.get("source", ""))))
+        new.metadata.update(_grade_meta(cell))
         nb.cells.append(new)
     return nb
 
@@ -144,118 +326,242 @@ def _grade_id(cell) -> str | None:
     return gid if isinstance(gid, str) else None
 
 
+def _with_type(cell, kind: str):
+    make = {
+        "code": nbformat.v4.new_code_cell,
+        "markdown": nbformat.v4.new_markdown_cell,
+        "raw": nbformat.v4.new_raw_cell,
+    }[kind]
+    new = make(cell.source)
+    new.metadata = cell.metadata
+    return new
+
+
 def restructure(nb, release, name: str, log: Intake) -> nbformat.NotebookNode:
-    """Put graded cells in the release's order, one per grade id; the release kernelspec."""
+    """Put graded cells in the release's order, one per grade id, with the release's nbgrader
+    metadata and cell type; the release kernelspec."""
+    shown = printable(name, 80)
+    release_cells = {_grade_id(c): c for c in release.cells if _grade_id(c)}
     order = [_grade_id(c) for c in release.cells if _grade_id(c)]
-    known = set(order)
     head: list = []
     groups: dict[str, list] = {}
     current = head
     seen_order: list[str] = []
+    dropped = False
     for cell in nb.cells:
         gid = _grade_id(cell)
-        if gid is not None and gid not in known:
-            del cell.metadata["nbgrader"]
-            log.note(f"{name}: a cell claimed the unknown grade id {gid!r}; it is graded as code")
+        if gid is not None and gid not in release_cells:
+            cell.metadata.pop("nbgrader")
+            log.note(
+                f"{shown}: a cell claimed the unknown grade id {printable(gid, 60)!r}; "
+                "it is graded as code"
+            )
             gid = None
         if gid is not None and gid in groups:
-            del cell.metadata["nbgrader"]
-            log.note(f"{name}: grade id {gid!r} appears twice; the second copy is plain code")
+            cell.metadata.pop("nbgrader")
+            log.note(f"{shown}: grade id {gid!r} appears twice; the second copy is plain code")
             gid = None
         if gid is None:
             if "nbgrader" in cell.metadata:
                 del cell.metadata["nbgrader"]
+                if not dropped:
+                    dropped = True
+                    log.note(
+                        f"{shown}: nbgrader metadata without a grade id of the release was "
+                        "dropped; those cells are graded as the student's own cells"
+                    )
             current.append(cell)
             continue
+        original = release_cells[gid]
+        wanted = json.loads(json.dumps(original.metadata["nbgrader"]))
+        handed = cell.metadata.get("nbgrader", {})
+        changed = sorted(k for k in set(wanted) | set(handed) if handed.get(k) != wanted.get(k))
+        if changed and set(handed) <= {"grade_id"}:
+            log.note(
+                f"{shown}: the nbgrader metadata of {gid!r} was missing or unreadable (nested "
+                "too deeply); the release's is used"
+            )
+        elif changed:
+            keys = _listing([printable(k, 30) for k in changed])
+            log.note(
+                f"{shown}: the nbgrader metadata of {gid!r} was changed ({keys}); "
+                "the release's is used"
+            )
+        cell.metadata["nbgrader"] = wanted
+        if cell.cell_type != original.cell_type:
+            log.note(
+                f"{shown}: cell {gid!r} was turned into a {cell.cell_type} cell; it is a "
+                f"{original.cell_type} cell again"
+            )
+            cell = _with_type(cell, original.cell_type)
         groups[gid] = current = [cell]
         seen_order.append(gid)
     present = [g for g in order if g in groups]
     if seen_order != present:
-        log.note(f"{name}: graded cells were out of order; put back in the release's order")
+        log.note(f"{shown}: graded cells were out of order; put back in the release's order")
     out = nbformat.v4.new_notebook()
     out.metadata = json.loads(json.dumps(release.metadata))
     out.cells = head + [cell for gid in present for cell in groups[gid]]
     return out
 
 
-def _ipynb(folder: Path) -> list[Path]:
-    if not folder.is_dir():
+def _entries(folder: Path) -> list[Path]:
+    """The entries of ``folder`` (none if it is missing, not a folder or a symbolic link)."""
+    if folder.is_symlink() or not folder.is_dir():
         return []
-    return sorted(
-        p for p in folder.iterdir() if p.suffix == ".ipynb" and not p.is_symlink() and p.is_file()
-    )
+    try:
+        return sorted(folder.iterdir())
+    except OSError:
+        return []
 
 
-def intake(submitted: Path, release: Path, out: Path) -> Intake:
-    """Write the notebooks to grade for one student into ``out`` (see the module docstring).
+def _is_notebook_file(p: Path) -> bool:
+    return p.suffix == ".ipynb" and not p.is_symlink() and p.is_file()
 
-    ``submitted`` is the student's ``submitted/<student>/<assignment>/`` (only read),
-    ``release`` the assignment's release folder, ``out`` an empty scratch folder.
-    """
-    log = Intake()
-    out.mkdir(parents=True, exist_ok=True)
-    expected = {p.stem: p for p in _ipynb(release)}
-    handed = {p.stem: p for p in _ipynb(submitted)}
-    read: dict[str, tuple] = {stem: read_untrusted(path) for stem, path in handed.items()}
+
+def _timestamp(submitted: Path, out: Path, log: Intake) -> None:
+    """Copy ``timestamp.txt`` if it is a time stamp nbgrader reads; else write its file time."""
+    stamp = submitted / "timestamp.txt"
+    if stamp.is_symlink() or not stamp.is_file():
+        return
+    try:
+        with open(stamp, "rb") as handle:
+            data = handle.read(201)
+        mtime = stamp.lstat().st_mtime
+    except OSError:
+        return
+    text = ""
+    if len(data) <= 200:
+        try:
+            text = data.decode("utf-8").strip()
+        except UnicodeDecodeError:
+            text = ""
+    if text and text.isprintable():
+        try:
+            from nbgrader.utils import parse_utc
+
+            parse_utc(text)
+        except Exception:  # noqa: BLE001 - whatever dateutil refuses
+            text = ""
+    if text and text.isprintable():
+        (out / "timestamp.txt").write_bytes(data)
+        return
+    text = datetime.fromtimestamp(mtime, UTC).strftime(TIMESTAMP_FORMAT)
+    log.note(f"timestamp.txt is not a time stamp; the time of the file is used ({text})")
+    (out / "timestamp.txt").write_text(text + "\n", encoding="utf-8")
+
+
+def _load_release(release: Path) -> dict[str, nbformat.NotebookNode]:
+    return {
+        p.stem: nbformat.read(p, as_version=4)
+        for p in sorted(release.glob("*.ipynb"))
+        if not p.is_symlink() and p.is_file()
+    }
+
+
+def _write(nb, path: Path) -> None:
+    nbformat.write(nb, path)
+
+
+def _intake(submitted: Path, releases: dict, out: Path, log: Intake) -> None:
+    folder_link = submitted.is_symlink() or submitted.parent.is_symlink()
+    if folder_link:
+        log.note("the submission folder is a symbolic link; it is not read")
+    entries = [] if folder_link else _entries(submitted)
+    handed = {p.stem: p for p in entries if _is_notebook_file(p)}
+    expected = list(releases)
     missing = [s for s in expected if s not in handed]
     extra = [s for s in handed if s not in expected]
-    releases = {s: nbformat.read(p, as_version=4) for s, p in expected.items()}
-    chosen: dict[str, tuple[str, tuple]] = {s: (s, read[s]) for s in expected if s in handed}
+    read: dict[str, tuple] = {s: read_untrusted(handed[s]) for s in expected if s in handed}
+    chosen: dict[str, tuple[str, tuple]] = {s: (s, read[s]) for s in read}
     if len(missing) == 1 and extra:
         want = {_grade_id(c) for c in releases[missing[0]].cells} - {None}
-        holders = [
-            s
-            for s in extra
-            if read[s][0] is not None and want & {_grade_id(c) for c in read[s][0].cells}
-        ]
+        holders = []
+        for s in extra[:MAX_RENAME_CANDIDATES]:
+            got = read_untrusted(handed[s])
+            if got[0] is not None and want & {_grade_id(c) for c in got[0].cells}:
+                holders.append((s, got))
         if len(holders) == 1:
-            chosen[missing[0]] = (holders[0], read[holders[0]])
-            log.note(f"{holders[0]}.ipynb graded as {missing[0]}.ipynb (it was renamed)")
-            extra.remove(holders[0])
+            stem, got = holders[0]
+            chosen[missing[0]] = (stem, got)
+            log.note(
+                f"{printable(stem, 80)}.ipynb graded as {printable(missing[0], 80)}.ipynb "
+                "(it was renamed)"
+            )
+            extra.remove(stem)
             missing = []
-    for stem in extra:
-        log.note(f"{stem}.ipynb is not part of the assignment; ignored")
-    others = (
-        sorted(
-            p.name
-            for p in submitted.iterdir()
-            if p.suffix != ".ipynb" and p.name != "timestamp.txt"
-        )
-        if submitted.is_dir()
-        else []
-    )
+    for stem in extra[:MAX_LISTED]:
+        log.note(f"{printable(stem, 80)}.ipynb is not part of the assignment; ignored")
+    if len(extra) > MAX_LISTED:
+        log.note(f"{len(extra) - MAX_LISTED} more notebooks are not part of the assignment")
+    others = [p.name for p in entries if p.suffix != ".ipynb" and p.name != "timestamp.txt"]
     if others:
-        log.note("ignored (not notebooks of the assignment): " + ", ".join(others))
-    for stem in expected:
-        release_nb = releases[stem]
+        log.note("ignored (not notebooks of the assignment): " + _listing(sorted(others)))
+    for stem, release_nb in releases.items():
         if stem not in chosen:
             nb, problem = None, "is missing"
-            handed_name = f"{stem}.ipynb"
+            handed_name = f"{printable(stem, 80)}.ipynb"
         else:
-            handed_name = f"{chosen[stem][0]}.ipynb"
+            handed_name = f"{printable(chosen[stem][0], 80)}.ipynb"
             nb, problem = chosen[stem][1]
         if nb is None:
             log.note(f"{handed_name} {problem}: graded as the blank notebook (0 points)")
             log.blank.append(stem)
-            nb = json.loads(json.dumps(release_nb))
-            nb = nbformat.from_dict(nb)
+            nb = nbformat.from_dict(json.loads(json.dumps(release_nb)))
         else:
             if problem:
                 log.note(f"{handed_name} {problem}")
             if nb.metadata.get("kernelspec") != release_nb.metadata.get("kernelspec"):
                 log.note(f"{handed_name}: kernel set back to the release's")
             nb = restructure(nb, release_nb, handed_name, log)
-        nbformat.write(nb, out / f"{stem}.ipynb")
-    stamp = submitted / "timestamp.txt"
-    if stamp.is_file() and not stamp.is_symlink():
-        shutil.copyfile(stamp, out / "timestamp.txt")
+        _write(nb, out / f"{stem}.ipynb")
+    if not folder_link:
+        _timestamp(submitted, out, log)
+
+
+def intake(submitted: Path, release: Path, out: Path) -> Intake:
+    """Write the notebooks to grade for one student into ``out`` (see the module docstring).
+
+    ``submitted`` is the student's ``submitted/<student>/<assignment>/`` (only read),
+    ``release`` the assignment's release folder, ``out`` an empty scratch folder. Whatever
+    the hand-in holds, this returns; only a fault of the machine (the release unreadable,
+    ``out`` not writable) raises.
+    """
+    log = Intake()
+    out.mkdir(parents=True, exist_ok=True)
+    releases = _load_release(release)
+    try:
+        _intake(submitted, releases, out, log)
+    except Exception as exc:  # noqa: BLE001 - a hand-in must never stop the class
+        for leftover in out.iterdir():
+            if leftover.is_file():
+                leftover.unlink()
+        why = printable(f"{type(exc).__name__}: {exc}", 160)
+        log.notes.clear()
+        log.blank = list(releases)
+        log.note(f"the hand-in could not be read ({why}): graded as the blank notebook (0 points)")
+        for stem, release_nb in releases.items():
+            _write(release_nb, out / f"{stem}.ipynb")
     if log.notes:
-        for stem in expected:
+        text = "**Notes of the grader on this hand-in**\n\n" + "\n".join(
+            f"- {n[len(NOTE) :]}" for n in log.notes
+        )
+        for stem in releases:
             path = out / f"{stem}.ipynb"
             nb = nbformat.read(path, as_version=4)
-            text = "**Notes of the grader on this hand-in**\n\n" + "\n".join(
-                f"- {n[len(NOTE) :]}" for n in log.notes
-            )
             nb.cells.insert(0, nbformat.v4.new_markdown_cell(text))
-            nbformat.write(nb, path)
+            _write(nb, path)
     return log
+
+
+def _main(argv: list[str]) -> int:  # pragma: no cover - a debugging aid
+    if len(argv) != 3:
+        sys.stderr.write("usage: python -m robotsense.course.intake SUBMITTED RELEASE OUT\n")
+        return 2
+    log = intake(Path(argv[0]), Path(argv[1]), Path(argv[2]))
+    sys.stdout.write(json.dumps({"notes": log.notes, "blank": log.blank}) + "\n")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(_main(sys.argv[1:]))

@@ -48,6 +48,9 @@ class Limits:
         Open file descriptors (``RLIMIT_NOFILE``).
     output_bytes : int
         Output a cell may send back (text, images); the rest is cut with a note.
+    disk_bytes : int
+        Total size of everything the kernel may write (its folder is a tmpfs of this size
+        in ``bwrap`` mode): many files under ``file_bytes`` cannot fill the disk.
     """
 
     memory_bytes: int = 4 * 2**30
@@ -56,6 +59,7 @@ class Limits:
     file_bytes: int = 256 * 2**20
     open_files: int = 1024
     output_bytes: int = 2 * 2**20
+    disk_bytes: int = 512 * 2**20
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
@@ -120,14 +124,26 @@ def python_binds() -> list[str]:
 
 
 def bwrap_command(
-    kernel: list[str], kernel_dir: Path, binds: list[str], uid: int | None = None
+    kernel: list[str],
+    kernel_dir: Path,
+    binds: list[str],
+    uid: int | None = None,
+    disk_bytes: int = Limits.disk_bytes,
 ) -> list[str]:
     """The ``bwrap`` command line that runs ``kernel`` in the sandbox described above.
 
     With ``uid`` (grading as root), bwrap runs privileged, without a user namespace, and
     the kernel drops to ``uid`` with ``setpriv`` inside it, so that the limit on processes
     applies (root is exempt from it); otherwise bwrap makes a user namespace as the user.
+
+    Inside the sandbox ``kernel_dir`` is a tmpfs of ``disk_bytes`` bytes holding empty
+    ``home``, ``work`` and ``tmp`` folders: all the kernel may write, in memory, never on the
+    grader's disk. Only ``kernel_dir/ipc`` (where the kernel creates the sockets the worker
+    connects to) and ``kernel_dir/connection.json`` (read-only) are the host's, when they
+    exist as this command is built.
     """
+    if not isinstance(disk_bytes, int) or isinstance(disk_bytes, bool) or disk_bytes <= 0:
+        raise ValueError(f"disk_bytes must be a positive integer, got {disk_bytes!r}")
     exe = shutil.which("bwrap") or "bwrap"
     cmd = [exe, "--die-with-parent", "--unshare-ipc", "--unshare-pid", "--unshare-net"]
     cmd += ["--unshare-uts", "--unshare-cgroup-try"]
@@ -151,9 +167,20 @@ def bwrap_command(
                 made.add(str(parent))
                 cmd += ["--perms", "0755", "--dir", str(parent)]
         made.add(path)
-        cmd += ["--bind" if path == str(kernel_dir) else "--ro-bind", path, path]
+        if path != str(kernel_dir):
+            cmd += ["--ro-bind", path, path]
+    # the kernel's folder: a size-limited tmpfs (world-writable folders inside it, because
+    # as root the tmpfs belongs to root and the kernel runs as another user)
+    cmd += ["--perms", "0755", "--size", str(disk_bytes), "--tmpfs", str(kernel_dir)]
+    for sub in ("home", "work", "tmp"):
+        cmd += ["--perms", "0777", "--dir", str(kernel_dir / sub)]
+    if (kernel_dir / "ipc").is_dir():
+        cmd += ["--bind", str(kernel_dir / "ipc"), str(kernel_dir / "ipc")]
+    if (kernel_dir / "connection.json").is_file():
+        connection = str(kernel_dir / "connection.json")
+        cmd += ["--ro-bind", connection, connection]
     # nothing but the kernel's folder is writable: not bwrap's own root, not /tmp or
-    # /dev/shm (memory that the address-space limit does not count); TMPDIR is kernel_dir/tmp
+    # /dev/shm (memory no limit would count); TMPDIR is kernel_dir/tmp, in the sized tmpfs
     cmd += ["--remount-ro", "/", "--remount-ro", "/tmp", "--remount-ro", "/dev"]
     cmd += ["--chdir", str(kernel_dir / "work"), "--"]
     if uid is not None:

@@ -9,12 +9,20 @@ fixture ``graded``).
 from __future__ import annotations
 
 import re
+from types import SimpleNamespace
 
 import autograde_helpers as checks
 import pytest
 from wrong_implementations import BANK
 
-from robotsense import motion
+from robotsense import motion, posegraph
+
+#: The library functions the tasks are compared with: the motion models, and the
+#: moments fit of the applied task (robotsense.posegraph).
+LIBRARY = SimpleNamespace(
+    **{n: getattr(motion, n) for n in motion.__all__},
+    fit_alpha_moments=posegraph.fit_alpha_moments,
+)
 
 ASSIGNMENT = "05_motion_models"
 WRONG = BANK[ASSIGNMENT]
@@ -67,7 +75,7 @@ def test_has_at_least_four_tasks_and_twelve_points():
 
 
 def test_each_solution_cell_defines_one_library_function_with_its_signature():
-    checks.check_solution_cells(ASSIGNMENT, motion)
+    checks.check_solution_cells(ASSIGNMENT, LIBRARY)
 
 
 def test_solutions_import_nothing_but_numpy_and_math():
@@ -81,6 +89,32 @@ def test_every_function_has_visible_and_hidden_tests():
 def test_test_cells_use_only_the_function_they_test():
     """The condition for grading the bank packed (pack=True below)."""
     checks.check_test_cells_use_only_their_function(ASSIGNMENT)
+
+
+def test_visible_tests_check_signature_bad_input_and_type():
+    for name, task in checks.tasks_of(checks.source_notebook(ASSIGNMENT)).items():
+        (visible,) = task.visible
+        assert f"grading.check_signature({name}," in visible.source, name
+        assert f"grading.check_raises({name}," in visible.source, name
+        if name != "sample_motion_model_odometry":  # check_sampler checks the shapes
+            assert f"type_of_{name}" in visible.source, name
+
+
+def test_every_test_cell_runs_on_past_a_failure_in_jupyterlab():
+    for cell in checks.graded_test_cells(checks.source_notebook(ASSIGNMENT)).values():
+        assert "raises-exception" in cell.metadata.get("tags", []), cell.id
+
+
+def test_the_student_notebook_names_no_document_students_do_not_have():
+    text = "\n".join(c.source for c in checks.release_notebook(ASSIGNMENT).cells)
+    for phrase in ("ALGORITHMS.md", "seed 00", "lecture notes", "slide", "contract"):
+        assert phrase not in text, phrase
+
+
+def test_the_moments_fit_is_graded_statistically_with_a_stated_false_failure_probability():
+    (hidden,) = checks.tasks_of(checks.source_notebook(ASSIGNMENT))["fit_alpha_moments"].hidden
+    comment = " ".join(ln[2:] for ln in hidden.source.split("\n") if ln.startswith("# "))
+    assert "False-failure probability: 1e-3" in comment and "chi2.ppf" in hidden.source
 
 
 def test_wrong_implementation_bank_is_complete():

@@ -8,14 +8,25 @@ fixture ``graded``).
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import autograde_helpers as checks
 import pytest
 from wrong_implementations import BANK
 
-from robotsense import sensor_models
+from robotsense import mle, sensor_models
+
+#: The library functions the tasks are compared with: the sensor models, and the
+#: maximum-likelihood choice of a pose of the applied task (robotsense.mle).
+LIBRARY = SimpleNamespace(
+    **{n: getattr(sensor_models, n) for n in sensor_models.__all__},
+    most_likely_candidate=mle.most_likely_candidate,
+)
 
 ASSIGNMENT = "06_sensor_models"
 WRONG = BANK[ASSIGNMENT]
+#: Bank entries of the applied task (which may use the student's log_likelihood).
+ALONE = [i for i, w in enumerate(WRONG) if w.function == "most_likely_candidate"]
 
 #: A correct beam model that loops over the readings with math functions (no arrays
 #: inside): the tests must give it full marks.
@@ -50,7 +61,7 @@ def test_has_at_least_five_tasks_and_fifteen_points():
 
 
 def test_each_solution_cell_defines_one_library_function_with_its_signature():
-    checks.check_solution_cells(ASSIGNMENT, sensor_models)
+    checks.check_solution_cells(ASSIGNMENT, LIBRARY)
 
 
 def test_solutions_import_nothing_but_numpy_and_math():
@@ -64,6 +75,25 @@ def test_every_function_has_visible_and_hidden_tests():
 def test_test_cells_use_only_the_function_they_test():
     """The condition for grading the bank packed (pack=True below)."""
     checks.check_test_cells_use_only_their_function(ASSIGNMENT)
+
+
+def test_visible_tests_check_signature_bad_input_and_type():
+    for name, task in checks.tasks_of(checks.source_notebook(ASSIGNMENT)).items():
+        (visible,) = task.visible
+        assert f"grading.check_signature({name}," in visible.source, name
+        assert f"grading.check_raises({name}," in visible.source, name
+        assert f"type_of_{name}" in visible.source, name
+
+
+def test_every_test_cell_runs_on_past_a_failure_in_jupyterlab():
+    for cell in checks.graded_test_cells(checks.source_notebook(ASSIGNMENT)).values():
+        assert "raises-exception" in cell.metadata.get("tags", []), cell.id
+
+
+def test_the_student_notebook_names_no_document_students_do_not_have():
+    text = "\n".join(c.source for c in checks.release_notebook(ASSIGNMENT).cells)
+    for phrase in ("ALGORITHMS.md", "seed 00", "lecture notes", "slide", "contract"):
+        assert phrase not in text, phrase
 
 
 def test_wrong_implementation_bank_is_complete():
@@ -85,11 +115,17 @@ def test_the_underflow_is_tested_on_a_scan_whose_raw_product_is_zero():
 @pytest.fixture(scope="module")
 def graded(tmp_path_factory):
     source, release = checks.source_notebook(ASSIGNMENT), checks.release_notebook(ASSIGNMENT)
-    loops = checks.fill_release(release, source, {"beam_model": LOOP_BEAM})
+    extra = {"loops": checks.fill_release(release, source, {"beam_model": LOOP_BEAM})}
+    # the applied task may call the student's log_likelihood of task 3: its wrong variants
+    # are graded alone too, so that a packed wrong log_likelihood cannot hide their hint
+    for index in ALONE:
+        extra[f"alone{index:02d}"] = checks.fill_release(
+            release, source, {WRONG[index].function: WRONG[index].source}
+        )
     return checks.grade_assignment(
         ASSIGNMENT,
         tmp_path_factory.mktemp("grading") / "course",
-        extra={"loops": loops},
+        extra=extra,
         pack=True,  # wrong variants of different functions share a submission (fast)
     )
 
@@ -108,4 +144,5 @@ def test_blank_notebook_scores_zero_on_not_implemented_error(graded):
 @pytest.mark.slow
 @pytest.mark.parametrize("index", range(len(WRONG)), ids=[w.label for w in WRONG])
 def test_wrong_implementation_loses_points_in_its_cell(graded, index):
-    checks.check_wrong(graded[checks.student_id(index)], WRONG[index])
+    student = f"alone{index:02d}" if index in ALONE else checks.student_id(index)
+    checks.check_wrong(graded[student], WRONG[index])

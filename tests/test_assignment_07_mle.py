@@ -2,8 +2,9 @@
 and every wrong implementation of the bank caught by the cell it names.
 
 The notebook imports ``scipy.optimize`` besides numpy and math: the numerical estimates
-may use it (ALGORITHMS.md, "Maximum likelihood"). The autograding tests share one
-``nbgrader autograde`` run of all submissions (module fixture ``graded``).
+may use it (the book's page "Notation and conventions", "Maximum likelihood"). The
+autograding tests share one ``nbgrader autograde`` run of all submissions (module
+fixture ``graded``).
 """
 
 from __future__ import annotations
@@ -104,6 +105,20 @@ def mle_pose_from_ranges(beacons, ranges, var, x0):
         raise ValueError("the beacons do not determine the position")
     return fit.x, np.linalg.inv(info)
 """,
+    "fuse_two_sensors": """
+def fuse_two_sensors(z_a, z_b):
+    a, b = np.asarray(z_a, dtype=float), np.asarray(z_b, dtype=float)
+    for name, z in (("z_a", a), ("z_b", b)):
+        if z.ndim != 1 or len(z) < 2 or not np.isfinite(z).all():
+            raise ValueError(f"{name} must be finite, of shape (n,), n >= 2")
+        if np.ptp(z) == 0:
+            raise ValueError(f"{name} must not be all equal")
+    var_a = float(np.mean((a - a.mean()) ** 2))
+    var_b = float(np.mean((b - b.mean()) ** 2))
+    weights = np.concatenate([np.full(len(a), 1 / var_a), np.full(len(b), 1 / var_b)])
+    x_hat = float(np.average(np.concatenate([a, b]), weights=weights))
+    return x_hat, float(1 / weights.sum()), var_a, var_b
+""",
 }
 
 
@@ -125,6 +140,26 @@ def test_every_function_has_visible_and_hidden_tests():
 
 def test_test_cells_use_only_the_function_they_test():
     checks.check_test_cells_use_only_their_function(ASSIGNMENT)
+
+
+def test_visible_tests_check_signature_bad_input_and_type():
+    for name, task in checks.tasks_of(checks.source_notebook(ASSIGNMENT)).items():
+        (visible,) = task.visible
+        assert f"grading.check_signature({name}," in visible.source, name
+        assert f"grading.check_raises({name}," in visible.source, name
+        if name != "mle_numeric":  # check_function tells a float from a 1-element array
+            assert f"type_of_{name}" in visible.source, name
+
+
+def test_every_test_cell_runs_on_past_a_failure_in_jupyterlab():
+    for cell in checks.graded_test_cells(checks.source_notebook(ASSIGNMENT)).values():
+        assert "raises-exception" in cell.metadata.get("tags", []), cell.id
+
+
+def test_the_student_notebook_names_no_document_students_do_not_have():
+    text = "\n".join(c.source for c in checks.release_notebook(ASSIGNMENT).cells)
+    for phrase in ("ALGORITHMS.md", "seed 00", "lecture notes", "slide", "contract"):
+        assert phrase not in text, phrase
 
 
 def test_wrong_implementation_bank_is_complete():

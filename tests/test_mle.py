@@ -16,10 +16,12 @@ from robotsense.gaussian import fit_gaussian, fuse_gaussians
 from robotsense.mle import (
     SensorVarianceModel,
     fit_sensor_variance_model,
+    fuse_two_sensors,
     likelihood_gaussian,
     mle_gaussian,
     mle_numeric,
     mle_pose_from_ranges,
+    most_likely_candidate,
     neg_log_likelihood_gaussian,
     neg_log_likelihood_ranges,
     range_residuals,
@@ -379,3 +381,66 @@ def test_likelihood_of_many_dense_readings_overflows_to_inf_without_a_warning():
         warnings.simplefilter("error")
         value = mle.likelihood_gaussian(2.0, z, 0.005**2)
     assert value == np.inf
+
+
+# --------------------------------------------------------------------------- applied tasks
+def test_most_likely_candidate_picks_the_pose_whose_ranges_fit():
+    from robotsense.sensor_models import BeamParams, log_likelihood
+
+    params = BeamParams(
+        z_max=10.0, sigma_hit=0.2, lambda_short=0.5, w_hit=0.7, w_short=0.1, w_max=0.1, w_rand=0.1
+    )
+    z_exp = np.array([[2.0, 3.0, 4.0], [2.5, 3.0, 3.5], [1.0, 1.0, 1.0]])
+    z = np.array([2.48, 3.05, 3.52])
+    index, ll = most_likely_candidate(z, z_exp, params)
+    assert index == 1 and isinstance(index, int)
+    np.testing.assert_allclose(ll, log_likelihood(z, z_exp, params))
+    # a tie goes to the first candidate
+    assert most_likely_candidate(z, np.stack([z_exp[1], z_exp[1]]), params)[0] == 0
+
+
+@pytest.mark.parametrize(
+    "z, z_exp",
+    [(np.array([]), np.zeros((2, 0))), (np.ones(3), np.ones((2, 4))), (np.ones(3), np.ones(3))],
+)
+def test_most_likely_candidate_rejects_bad_shapes(z, z_exp):
+    from robotsense.sensor_models import BeamParams
+
+    params = BeamParams(10.0, 0.2, 0.5, 0.7, 0.1, 0.1, 0.1)
+    with pytest.raises(ValueError, match="z"):
+        most_likely_candidate(z, z_exp, params)
+
+
+def test_fuse_two_sensors_by_hand():
+    # a: readings 1, 3 (var 1), b: 2, 2.2, 1.8, 2.0 (var 0.02)
+    x, var, var_a, var_b = fuse_two_sensors([1.0, 3.0], [2.0, 2.2, 1.8, 2.0])
+    assert var_a == pytest.approx(1.0) and var_b == pytest.approx(0.02)
+    info = 2 / 1.0 + 4 / 0.02
+    assert var == pytest.approx(1 / info)
+    assert x == pytest.approx((4.0 / 1.0 + 8.0 / 0.02) / info)
+    assert all(isinstance(v, float) for v in (x, var, var_a, var_b))
+
+
+def test_fuse_two_sensors_agrees_with_mle_gaussian_given_the_variances():
+    rng = np.random.default_rng(31)
+    z_a, z_b = rng.normal(1.0, 0.1, 30), rng.normal(1.0, 0.3, 50)
+    x, var, var_a, var_b = fuse_two_sensors(z_a, z_b)
+    z = np.concatenate([z_a, z_b])
+    v = np.concatenate([np.full(30, var_a), np.full(50, var_b)])
+    assert (x, var) == pytest.approx(mle_gaussian(z, v))
+
+
+@pytest.mark.parametrize(
+    "z_a, z_b",
+    [
+        ([1.0], [1.0, 2.0]),
+        ([1.0, 1.0], [1.0, 2.0]),
+        ([[1.0, 2.0]], [1.0, 2.0]),
+        ([1.0, np.nan], [1.0, 2.0]),
+    ],
+)
+def test_fuse_two_sensors_rejects_bad_readings(z_a, z_b):
+    with pytest.raises(ValueError, match="z_a"):
+        fuse_two_sensors(z_a, z_b)
+    with pytest.raises(ValueError, match="z_b"):
+        fuse_two_sensors(z_b, z_a)

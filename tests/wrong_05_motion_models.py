@@ -216,7 +216,7 @@ WRONG: list[Wrong] = [
         "relative_motion_hidden_tests",
     ),
     Wrong(
-        "odometry density with the slides' |delta| standard deviations",
+        "odometry density with the linear |delta| form read as a std",
         "motion_model_odometry",
         _density(
             variances="""var1 = (a1 * np.abs(r1) + a2 * t) ** 2
@@ -282,16 +282,75 @@ WRONG: list[Wrong] = [
     ),
 ]
 
+#: The correct moments fit with its parts as parameters (see ``_moments``).
+_MOMENTS = """
+def fit_alpha_moments(delta, delta_ref):
+    d = np.asarray(delta, dtype=float)
+    r = np.asarray(delta_ref, dtype=float)
+    for name, a in (("delta", d), ("delta_ref", r)):
+        if a.ndim != 2 or a.shape[1] != 3 or not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} must be finite, of shape (n, 3)")
+    if d.shape != r.shape or len(d) < 4:
+        raise ValueError("delta and delta_ref must have the same shape (n, 3), n >= 4")
+    if np.any(d[:, 1] < 0) or np.any(r[:, 1] <= 0):
+        raise ValueError("translations must be >= 0 (delta) and > 0 (delta_ref)")
+    e = d - r
+    WRAP
+    f = FEATURES
+    a = np.zeros((len(r), 3, 4))
+    a[:, 0, 0], a[:, 0, 1], a[:, 1, 2], a[:, 1, 3] = f[:, 0], f[:, 1], f[:, 1], f[:, 0] + f[:, 2]
+    a[:, 2, 0], a[:, 2, 1] = f[:, 2], f[:, 1]
+    return np.linalg.lstsq(a.reshape(-1, 4), (TARGET).ravel(), rcond=None)[0]
+"""
+
+
+def _moments(
+    wrap: str = "e[:, [0, 2]] = (e[:, [0, 2]] + np.pi) % (2 * np.pi) - np.pi",
+    features: str = "r**2",
+    target: str = "e**2",
+) -> str:
+    return _MOMENTS.replace("WRAP", wrap).replace("FEATURES", features).replace("TARGET", target)
+
+
+WRONG += [
+    Wrong(
+        "moments fit with the features of the measured motion",
+        "fit_alpha_moments",
+        _moments(features="d**2"),
+        "fit_alpha_moments_tests",
+    ),
+    Wrong(
+        "moments fit with the linear form |delta|",
+        "fit_alpha_moments",
+        _moments(features="np.abs(r)"),
+        "fit_alpha_moments_tests",
+    ),
+    Wrong(
+        "moments fit of |e| instead of e**2",
+        "fit_alpha_moments",
+        _moments(target="np.abs(e)"),
+        "fit_alpha_moments_tests",
+    ),
+    Wrong(
+        "moments fit without wrapping the angle residuals",
+        "fit_alpha_moments",
+        _moments(wrap="pass"),
+        "fit_alpha_moments_hidden_tests",
+    ),
+]
+
 #: Label -> a piece of the hint the catching cell must print.
 HINTS: dict[str, str] = {
     "atan for atan2 in relative_motion": "use atan2(dy, dx)",
     "rot1 and rot2 not wrapped": "wrap rot1 and rot2",
     "rot1 not set to 0 when trans < 1e-9": "set rot1 = 0",
-    "odometry density with the slides' |delta| standard deviations": "is a standard deviation",
+    "odometry density with the linear |delta| form read as a std": "read as a standard",
     "odometry density with the variances of the measured delta": "come from the hypothesis",
     "angle differences in the odometry density not wrapped": "wrap the angle differences",
     "theta' = theta + rot1_hat: the second rotation forgotten": "both rotations turn",
-    "the variance passed to numpy as its scale (a standard deviation)": "looks like var²",
+    "the variance passed to numpy as its scale (a standard deviation)": "about var²",
     "velocity model with the unsigned radius": "signed radius",
     "final rotation gamma_hat without wrapping theta' - theta": "wrap theta' - theta",
+    "moments fit with the features of the measured motion": "not of the measured one",
+    "moments fit with the linear form |delta|": "linear form",
 }

@@ -232,7 +232,63 @@ WRONG = [
     ),
 ]
 
+_CANDIDATE = """
+def most_likely_candidate(z, z_exp, params):
+    z = np.asarray(z, dtype=float)
+    if z.ndim != 1 or z.size == 0:
+        raise ValueError("z must have shape (K,), K >= 1")
+    z_exp = np.asarray(z_exp, dtype=float)
+    SHAPE
+    ll = np.asarray(log_likelihood(z, z_exp, params), dtype=float).reshape(len(z_exp))
+    if not np.any(np.isfinite(ll)):
+        raise ValueError("z_exp: no candidate explains the scan")
+    return INDEX, ll
+"""
+
+
+def _candidate(
+    shape: str = """if z_exp.ndim != 2 or z_exp.shape[1] != z.size or z_exp.shape[0] == 0:
+        raise ValueError("z_exp must have shape (m, K), m >= 1")""",
+    index: str = "int(np.argmax(ll))",
+) -> str:
+    return _CANDIDATE.replace("SHAPE", shape).replace("INDEX", index)
+
+
+WRONG += [
+    Wrong(
+        "most likely candidate: the smallest log-likelihood",
+        "most_likely_candidate",
+        _candidate(index="int(np.argmin(ll))"),
+        "most_likely_candidate_tests",
+    ),
+    Wrong(
+        "most likely candidate chosen by the product of densities (underflow)",
+        "most_likely_candidate",
+        _candidate(index="int(np.argmax(np.prod(beam_model(z, z_exp, params), axis=-1)))"),
+        "most_likely_candidate_tests",
+    ),
+    Wrong(
+        "most likely candidate returned as a numpy integer",
+        "most_likely_candidate",
+        _candidate(index="np.argmax(ll)"),
+        "most_likely_candidate_tests",
+    ),
+    Wrong(
+        "most likely candidate: a 1-D z_exp accepted as one candidate",
+        "most_likely_candidate",
+        _candidate(
+            shape="""z_exp = np.atleast_2d(z_exp)
+    if z_exp.shape[1] != z.size or z_exp.shape[0] == 0:
+        raise ValueError("z_exp must have shape (m, K), m >= 1")"""
+        ),
+        "most_likely_candidate_hidden_tests",
+    ),
+]
+
 HINTS = {
+    "most likely candidate: the smallest log-likelihood": "not the smallest",
+    "most likely candidate chosen by the product of densities (underflow)": "underflows to 0",
+    "most likely candidate returned as a numpy integer": "a Python int",
     "p_hit not normalised over [0, z_max]": "integrates to 1 on [0, z_max]",
     "p_hit with sigma_hit as the variance": "sigma_hit is a standard deviation",
     "p_hit not 0 beyond z_max": "p_hit is 0 for readings beyond z_max",

@@ -289,7 +289,67 @@ def neg_log_likelihood_ranges(position, beacons, ranges, var):
     ),
 ]
 
+_FUSE = """
+def fuse_two_sensors(z_a, z_b):
+    terms = []
+    for name, z in (("z_a", z_a), ("z_b", z_b)):
+        z = np.asarray(z, dtype=float)
+        if z.ndim != 1 or z.size < 2 or not np.all(np.isfinite(z)):
+            raise ValueError(f"{name} must be finite, of shape (n,), n >= 2")
+        var = float(np.var(z, ddof=DDOF))
+        CHECK
+        terms.append((float(np.sum(z)) * WEIGHT, z.size * WEIGHT, var))
+    info = INFO
+    x_hat = (terms[0][0] + terms[1][0]) / (terms[0][1] + terms[1][1])
+    return x_hat, 1.0 / info, terms[0][2], terms[1][2]
+"""
+
+
+def _fuse(
+    ddof: str = "0",
+    weight: str = "(1 / var)",
+    info: str = "terms[0][1] + terms[1][1]",
+    check: str = """if var <= 0:
+            raise ValueError(f"{name} must not be all equal")""",
+) -> str:
+    return (
+        _FUSE.replace("DDOF", ddof)
+        .replace("WEIGHT", weight)
+        .replace("INFO", info)
+        .replace("CHECK", check)
+    )
+
+
+WRONG += [
+    Wrong(
+        "fusion with the sample variances (ddof=1)",
+        "fuse_two_sensors",
+        _fuse(ddof="1"),
+        "fuse_two_sensors_tests",
+    ),
+    Wrong(
+        "fusion weights 1/sigma_k instead of 1/sigma_k**2",
+        "fuse_two_sensors",
+        _fuse(weight="(1 / np.sqrt(var))"),
+        "fuse_two_sensors_tests",
+    ),
+    Wrong(
+        "fused variance without the number of readings",
+        "fuse_two_sensors",
+        _fuse(info="1 / terms[0][2] + 1 / terms[1][2]"),
+        "fuse_two_sensors_tests",
+    ),
+    Wrong(
+        "fusion accepts a sensor whose readings are all equal",
+        "fuse_two_sensors",
+        _fuse(check="var = max(var, 1e-300)"),
+        "fuse_two_sensors_hidden_tests",
+    ),
+]
+
 HINTS: dict[str, str] = {
+    "fusion with the sample variances (ddof=1)": "not by n - 1",
+    "fused variance without the number of readings": "every reading adds information",
     "log-variance term left out of the negative log-likelihood": "ln(sigma_i**2)",
     "negative log-likelihood averaged over the readings instead of summed": "do not average",
     "var taken for a standard deviation (squared again)": "do not square it",

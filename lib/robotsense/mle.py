@@ -1,8 +1,8 @@
 r"""Maximum-likelihood estimation and sensor fusion.
 
-Chapter 7 of the course (seed 000, slides "How is a Sensor Model Useful?", "The
-Likelihood function", "Maximum Likelihood Estimation"; ALGORITHMS.md, "Maximum
-likelihood"). The likelihood :math:`L(\theta) = p(z \mid \theta)` is a function of the
+Chapter 7 of the book (its page "Notation and conventions", "Maximum likelihood";
+Thrun, Burgard, Fox 2005, section 6.3; Siegwart, Nourbakhsh, Scaramuzza 2011,
+section 5.6). The likelihood :math:`L(\theta) = p(z \mid \theta)` is a function of the
 unknown :math:`\theta` for fixed readings :math:`z`; it is not a density over
 :math:`\theta` and need not integrate to one. The maximum-likelihood estimate
 :math:`\hat\theta = \arg\max L = \arg\min(-\ln L)` has a closed form for independent
@@ -36,10 +36,12 @@ from ._validate import (
 __all__ = [
     "SensorVarianceModel",
     "fit_sensor_variance_model",
+    "fuse_two_sensors",
     "likelihood_gaussian",
     "mle_gaussian",
     "mle_numeric",
     "mle_pose_from_ranges",
+    "most_likely_candidate",
     "neg_log_likelihood_gaussian",
     "neg_log_likelihood_ranges",
     "range_residuals",
@@ -120,7 +122,7 @@ def likelihood_gaussian(theta: ArrayLike, z: ArrayLike, var: ArrayLike) -> float
 
     References
     ----------
-    Seed 000, slides "The Likelihood function" and "MLE Example 1".
+    Thrun, Burgard, Fox (2005), section 6.3 (the sensor model as a likelihood).
     """
     nll = np.asarray(neg_log_likelihood_gaussian(theta, z, var))
     with np.errstate(over="ignore", under="ignore"):
@@ -159,7 +161,7 @@ def neg_log_likelihood_gaussian(
 
     References
     ----------
-    Seed 000, slide "Maximum Likelihood Estimation" (the negative log-likelihood trick).
+    Thrun, Burgard, Fox (2005), section 6.3 (the log of the likelihood as a sum).
     """
     th = as_array(theta, "theta")
     z_arr, v = _readings(z, var)
@@ -197,7 +199,8 @@ def mle_gaussian(z: ArrayLike, var: ArrayLike) -> tuple[float, float]:
 
     References
     ----------
-    Seed 000, slides "MLE Example 1" and "Maximum Likelihood Estimation"; ALGORITHMS.md.
+    Siegwart, Nourbakhsh, Scaramuzza (2011), section 5.6 (fusing two measurements by
+    their inverse variances); the book page "Notation and conventions".
     """
     z_arr, v = _readings(z, var)
     info = 1.0 / v
@@ -247,8 +250,8 @@ def mle_numeric(
 
     References
     ----------
-    Seed 000, slide "Maximum Likelihood Estimation"; ALGORITHMS.md ("numeric MLE must
-    agree with the closed form where one exists").
+    The book page "Notation and conventions", "Maximum likelihood" (a numeric MLE must
+    agree with the closed form where one exists); SciPy, ``scipy.optimize.minimize``.
     """
     if not callable(neg_log_likelihood):
         raise ValueError("neg_log_likelihood must be callable")
@@ -388,7 +391,7 @@ def mle_pose_from_ranges(
 
     References
     ----------
-    Seed 000, slide "How is a Sensor Model Useful?" (the most likely pose).
+    Thrun, Burgard, Fox (2005), section 6.3 (the pose that maximises the likelihood).
     """
     b, r = _beacons(beacons, ranges)
     if b.shape[0] < 2:
@@ -500,7 +503,7 @@ def fit_sensor_variance_model(d: ArrayLike, residuals: ArrayLike) -> SensorVaria
     References
     ----------
     Prorok et al. (2010), Fig. 5 (standard deviation of infrared and sonar readings
-    growing with the distance); seed 000, slides "IR Sensor Model", "US Sensor Model".
+    growing with the distance).
     """
     d_arr = np.ravel(as_array(d, "d"))
     e = as_array(residuals, "residuals")
@@ -554,3 +557,105 @@ def fit_sensor_variance_model(d: ArrayLike, residuals: ArrayLike) -> SensorVaria
     x = np.column_stack([np.ones_like(d_arr), d_arr])
     info = (x * (2.0 / sigma**2)[:, None]).T @ x
     return SensorVarianceModel(a=float(a), b=float(b), d_min=lo, d_max=hi, cov=np.linalg.inv(info))
+
+
+# --------------------------------------------------------------------------- applied
+def most_likely_candidate(z: ArrayLike, z_exp: ArrayLike, params: Any) -> tuple[int, np.ndarray]:
+    r"""The candidate pose whose expected ranges explain a scan best (beam model).
+
+    For candidate poses :math:`x_j` with expected ranges :math:`z^*_{jk}` (ray casting in
+    the map), the log-likelihood of the scan :math:`z_1..z_K` is
+    :math:`\ell_j = \sum_k \ln p(z_k \mid z^*_{jk})` with the beam model
+    (:func:`robotsense.sensor_models.log_likelihood`), and the maximum-likelihood
+    candidate is :math:`\arg\max_j \ell_j` (the first one on a tie): localisation by
+    maximising the likelihood over a grid of poses.
+
+    Parameters
+    ----------
+    z : array_like, shape (K,)
+        The scan's readings (m), K >= 1.
+    z_exp : array_like, shape (m, K)
+        Expected ranges of the m >= 1 candidates (m).
+    params : robotsense.sensor_models.BeamParams
+
+    Returns
+    -------
+    index : int
+        Row of ``z_exp`` of the most likely candidate.
+    log_likelihoods : numpy.ndarray, shape (m,)
+        :math:`\ell_j` (``-inf`` where a reading is impossible).
+
+    Raises
+    ------
+    ValueError
+        If ``z`` is not 1-D with at least one reading, ``z_exp`` is not of shape
+        ``(m, K)``, a value is invalid for the beam model, or every candidate has
+        log-likelihood ``-inf``.
+
+    References
+    ----------
+    Thrun, Burgard, Fox (2005), Table 6.1 and section 6.3.4 (the pose that maximises the
+    likelihood of a scan); maximum likelihood of chapter 7.
+    """
+    from .sensor_models import log_likelihood
+
+    z_arr = as_array(z, "z")
+    if z_arr.ndim != 1 or z_arr.size == 0:
+        raise ValueError(f"z must have shape (K,), K >= 1 (got shape {z_arr.shape})")
+    ze = as_array(z_exp, "z_exp")
+    if ze.ndim != 2 or ze.shape[1] != z_arr.size or ze.shape[0] == 0:
+        raise ValueError(f"z_exp must have shape (m, {z_arr.size}), m >= 1 (got shape {ze.shape})")
+    ll = np.asarray(log_likelihood(z_arr, ze, params), dtype=float).reshape(ze.shape[0])
+    if not np.any(np.isfinite(ll)):
+        raise ValueError("z_exp: no candidate explains the scan (every log-likelihood is -inf)")
+    return int(np.argmax(ll)), ll
+
+
+def fuse_two_sensors(z_a: ArrayLike, z_b: ArrayLike) -> tuple[float, float, float, float]:
+    r"""Fuse repeated readings of one quantity by two sensors of unknown precision.
+
+    Each sensor's variance is estimated from its own readings by maximum likelihood,
+    :math:`\hat\sigma_k^2 = \frac1{n_k}\sum_i (z_{k,i} - \bar z_k)^2` (``ddof=0``), and
+    the readings are fused with these variances (plug-in inverse-variance weighting,
+    :func:`mle_gaussian`):
+
+    .. math::
+        \hat x = \frac{\sum_i z_{a,i}/\hat\sigma_a^2 + \sum_i z_{b,i}/\hat\sigma_b^2}
+                       {n_a/\hat\sigma_a^2 + n_b/\hat\sigma_b^2}, \qquad
+        \sigma_{\hat x}^2 = \frac{1}{n_a/\hat\sigma_a^2 + n_b/\hat\sigma_b^2}.
+
+    The sensor with the smaller variance gets the larger weight per reading; the fused
+    variance is smaller than either sensor's :math:`\hat\sigma_k^2 / n_k`.
+
+    Parameters
+    ----------
+    z_a, z_b : array_like, shape (n_a,), (n_b,)
+        Readings of the same quantity by sensors a and b (any unit), at least 2 each.
+
+    Returns
+    -------
+    x_hat, var_x_hat, var_a, var_b : float
+        The fused estimate, its variance, and the two sensors' estimated variances.
+
+    Raises
+    ------
+    ValueError
+        If an input is not 1-D with at least 2 finite readings, or its readings are all
+        equal (variance 0).
+
+    References
+    ----------
+    Thrun, Burgard, Fox (2005), section 6.3.2 (parameters learnt from data); Siegwart,
+    Nourbakhsh, Scaramuzza (2011), section 5.6.3 (fusion by inverse-variance weighting).
+    """
+    sums = []
+    for name, z in (("z_a", z_a), ("z_b", z_b)):
+        arr = as_array(z, name)
+        if arr.ndim != 1 or arr.size < 2:
+            raise ValueError(f"{name} must have shape (n,) with n >= 2 (got shape {arr.shape})")
+        var = float(np.var(arr))
+        if not var > 0:
+            raise ValueError(f"{name} must not be all equal (its variance would be 0)")
+        sums.append((float(np.sum(arr)) / var, arr.size / var, var))
+    info = sums[0][1] + sums[1][1]
+    return (sums[0][0] + sums[1][0]) / info, 1.0 / info, sums[0][2], sums[1][2]

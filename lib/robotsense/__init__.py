@@ -1,6 +1,6 @@
 """robotsense: the helper library of the open course book on mobile-robot perception.
 
-One module per topic (see ``ALGORITHMS.md`` of the course for the contract):
+One module per topic (the book's page "Notation and conventions" states the formulas):
 
 - :mod:`robotsense.sensors`: time of flight, sensor characteristics, quadrature
   encoders, the sensor classification and simulated infrared and sonar sensors.
@@ -15,6 +15,10 @@ One module per topic (see ``ALGORITHMS.md`` of the course for the contract):
 - :mod:`robotsense.grid`: occupancy grids, exact ray casting, distance fields.
 - :mod:`robotsense.sensor_models`: the beam model and its EM, the likelihood field,
   scan matching, landmarks.
+- :mod:`robotsense.posegraph`: relative poses, pose-graph edge errors and the
+  maximum-likelihood fit of the odometry noise parameters.
+- :mod:`robotsense.localization`: particle weights, resampling, Monte Carlo and
+  EKF localisation.
 - :mod:`robotsense.plotting`: the figures of the book.
 - :mod:`robotsense.grading`: the checkers the assignments' test cells call.
 """

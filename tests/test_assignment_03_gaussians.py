@@ -26,10 +26,12 @@ LIBRARY = types.SimpleNamespace(
     sample_normal=distributions.sample_normal,
     sample_rejection=distributions.sample_rejection,
     transform_linear=gaussian.transform_linear,
+    fusion_weight=gaussian.fusion_weight,
 )
 
 #: Correct solutions written another way (numpy's weighted averages and covariance, the
-#: eigen-decomposition, samplers that draw in another order or one candidate at a time):
+#: eigen-decomposition, samplers that draw in another order or one candidate at a time,
+#: the fusion weight from the variance of the difference of the readings):
 #: they must get full marks too, so that the tests grade meaning, not one way of coding.
 ALTERNATIVES = {
     "moments": """
@@ -145,6 +147,20 @@ def transform_linear(mean, cov, A, b=None):
     if lam[0] < -1e-10 * np.abs(lam).max():
         raise ValueError("cov must be positive semi-definite")
     return np.einsum("ij,j->i", a, m) + off, np.einsum("ij,jk,lk->il", a, c, a)
+""",
+    "fusion_weight": """
+def fusion_weight(Z):
+    Z = np.asarray(Z, dtype=float)
+    if Z.ndim != 2 or Z.shape[1] != 2 or len(Z) < 2 or not np.isfinite(Z).all():
+        raise ValueError("Z must be a finite array of shape (n, 2), n >= 2")
+    cov = np.cov(Z.T, bias=True)
+    # the variance of the difference z1 - z2, and the minimum of the parabola v(w)
+    spread = np.var(Z[:, 0] - Z[:, 1])
+    if spread <= 1e-12 * np.trace(cov):
+        raise ValueError("z1 - z2 has no spread")
+    w = 1 - (cov[0, 0] - cov[0, 1]) / spread
+    a = np.array([w, 1 - w])
+    return float(w), float(max(a @ cov @ a, 0.0))
 """,
 }
 

@@ -19,7 +19,8 @@ WRONG = BANK[ASSIGNMENT]
 
 #: Correct solutions written differently from the source notebook's: wrap_angle with
 #: np.mod, the dead reckoning vectorised with cumulative sums, the arc in the
-#: "x - R sin(theta) + R sin(theta + omega dt)" form. They must get full marks too.
+#: "x - R sin(theta) + R sin(theta + omega dt)" form, the square-run calibration from mean
+#: travels per interval. They must get full marks too.
 ALTERNATIVES = {
     "wrap_angle": """
 def wrap_angle(theta):
@@ -71,6 +72,23 @@ def icc_step(pose, v_left, v_right, wheelbase, dt):
     y_new = np.where(vr == vl, y + v * dt * np.sin(theta), y_arc)
     new = np.mod(new + np.pi, 2 * np.pi) - np.pi
     return np.stack(np.broadcast_arrays(x_new, y_new, new), axis=-1)
+""",
+    "calibrate_square_run": """
+def calibrate_square_run(ds_left, ds_right, side, laps):
+    dl, dr = np.asarray(ds_left, dtype=float), np.asarray(ds_right, dtype=float)
+    if dl.ndim != 1 or len(dl) == 0 or dr.shape != dl.shape:
+        raise ValueError("ds_left and ds_right must be 1-D logs of the same length")
+    if not np.isfinite(dl).all() or not np.isfinite(dr).all() or not side > 0:
+        raise ValueError("the logs must be finite and side > 0")
+    if type(laps) is bool or int(laps) != laps or laps < 1:
+        raise ValueError("laps must be an integer >= 1")
+    # the mean travel per interval and the mean heading change per interval
+    n = len(dl)
+    scale = 4 * side * laps / (n * np.mean((dl + dr) / 2))
+    turn_per_step = np.mean(scale * (dr - dl))
+    if not scale > 0 or not turn_per_step > 0:
+        raise ValueError("the run must go forward and counter-clockwise")
+    return float(scale), float(n * turn_per_step / (2 * math.pi * laps))
 """,
 }
 
@@ -138,6 +156,10 @@ def test_the_try_it_cells_run_in_the_graded_notebook(graded):
     """The ungraded cells that use the student's functions run without an error."""
     nb = graded["filled"].notebook
     for cell in nb.cells:
-        if cell.cell_type == "code" and cell.id in {"try_log_code", "try_icc_code"}:
+        if cell.cell_type == "code" and cell.id in {
+            "try_log_code",
+            "try_icc_code",
+            "try_square_code",
+        }:
             assert not [o for o in cell.outputs if o.get("output_type") == "error"], cell.id
             assert "end pose" in str(cell.outputs) or "exact arc" in str(cell.outputs)

@@ -21,6 +21,7 @@ from robotsense.calibration import (
     infrared_reading,
     rms,
     travel_between_updates,
+    usable_range,
     windowed_range_model,
 )
 from robotsense.sensors import (
@@ -298,3 +299,81 @@ def test_windowed_range_model_rounding_never_drops_the_largest_distance():
     assert lo + w * math.ceil((hi - lo) / w) < hi
     m = windowed_range_model([lo, hi], [1.0, 2.0], w)
     assert m.count.sum() == 2 and m.edges[-1] >= hi
+
+
+# --------------------------------------------------------------------------- usable range
+def _readings_for(d, errors, fit=(1.5, 30.0)):
+    """Readings whose distance estimates are d + each error (one row per distance)."""
+    a, c = fit
+    est = np.asarray(d, dtype=float)[:, None] + np.asarray(errors, dtype=float)
+    return a / est**2 + c
+
+
+def test_usable_range_by_hand():
+    d = np.array([0.02, 0.04, 0.06, 0.08, 0.10])
+    # RMS errors (mm): sqrt((3^2 + 5^2)/2) = 4.12, 1, 2, 6, 1
+    errors = np.array(
+        [[0.003, -0.005], [0.001, -0.001], [0.002, 0.002], [0.006, -0.006], [0.001, 0.001]]
+    )
+    assert usable_range(d, _readings_for(d, errors), (1.5, 30.0), 0.005) == pytest.approx(
+        (0.02, 0.06)
+    )
+    # a stricter criterion: 0.04-0.06 is the longest run (0.10 alone is shorter)
+    assert usable_range(d, _readings_for(d, errors), (1.5, 30.0), 0.0025) == pytest.approx(
+        (0.04, 0.06)
+    )
+
+
+def test_usable_range_rms_counts_bias_and_spread():
+    d = np.array([0.05, 0.1])
+    biased = _readings_for(d, [[0.004, 0.004], [0.0, 0.0]])  # bias 4 mm, no spread
+    noisy = _readings_for(d, [[0.004, -0.004], [0.0, 0.0]])  # spread 4 mm, no bias
+    for readings in (biased, noisy):
+        assert usable_range(d, readings, (1.5, 30.0), 0.0039) == pytest.approx((0.1, 0.1))
+        assert usable_range(d, readings, (1.5, 30.0), 0.004 + 1e-12) == pytest.approx((0.05, 0.1))
+
+
+def test_usable_range_ties_go_to_the_run_nearest_the_sensor_and_none_gives_nan():
+    d = np.array([0.02, 0.03, 0.04, 0.05, 0.06])
+    errors = np.array([[0.0], [0.0], [0.01], [0.0], [0.0]])
+    assert usable_range(d, _readings_for(d, errors), (1.5, 30.0), 0.005) == (0.02, 0.03)
+    lo, hi = usable_range(d, _readings_for(d, errors), (1.5, 30.0), 1e-9)
+    assert lo == 0.02 and hi == 0.03  # exact data: errors below rounding
+    far = _readings_for(d, np.full((5, 1), 0.02))
+    assert all(math.isnan(v) for v in usable_range(d, far, (1.5, 30.0), 0.005))
+
+
+def test_usable_range_reading_at_or_below_offset_is_never_usable():
+    d = np.array([0.05, 0.1, 0.2])
+    readings = _readings_for(d, np.zeros((3, 2)))
+    readings[2, 1] = 30.0  # no target seen: an infinite distance
+    assert usable_range(d, readings, (1.5, 30.0), 1.0) == pytest.approx((0.05, 0.1))
+
+
+def test_usable_range_accepts_an_infrared_fit_and_finds_the_simulated_sensor_range():
+    d = np.round(np.arange(0.01, 0.305, 0.01), 3)
+    readings = simulate_infrared(np.repeat(d[:, None], 20, axis=1), rng=7)
+    lo, hi = usable_range(d, readings, InfraredFit(1.5, 30.0), 0.005)
+    assert (lo, hi) == usable_range(d, readings, (1.5, 30.0), 0.005)
+    # saturated below about 2 cm, noise above 10 mm beyond about 15 cm (docstring of
+    # InfraredParams: sigma_d ~ sigma_r d^3 / (2 g))
+    assert 0.01 <= lo <= 0.03 and 0.1 <= hi <= 0.16
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (([0.05, 0.04], [[100.0], [200.0]], (1.5, 30.0), 0.01), "strictly increasing"),
+        (([0.0, 0.04], [[100.0], [200.0]], (1.5, 30.0), 0.01), "d must be > 0"),
+        (([[0.05, 0.1]], [[100.0, 200.0]], (1.5, 30.0), 0.01), "1-D"),
+        (([0.05, 0.1], [100.0, 200.0], (1.5, 30.0), 0.01), "readings must have shape"),
+        (([0.05, 0.1], np.zeros((2, 0)), (1.5, 30.0), 0.01), "readings must have shape"),
+        (([0.05, 0.1], [[100.0], [np.nan]], (1.5, 30.0), 0.01), "readings must be finite"),
+        (([0.05, 0.1], [[100.0], [200.0]], (0.0, 30.0), 0.01), "a must be > 0"),
+        (([0.05, 0.1], [[100.0], [200.0]], 1.5, 0.01), "fit must be the pair"),
+        (([0.05, 0.1], [[100.0], [200.0]], (1.5, 30.0), 0.0), "max_error must be > 0"),
+    ],
+)
+def test_usable_range_rejects_bad_input(args, message):
+    with pytest.raises(ValueError, match=message):
+        usable_range(*args)

@@ -23,6 +23,7 @@ from robotsense.gaussian import (
     fit_gaussian,
     fit_normal,
     fuse_gaussians,
+    fusion_weight,
     gaussian_mass_within,
     moments,
     polar_to_cartesian,
@@ -637,3 +638,61 @@ BAD_CALLS = [
 def test_bad_input_raises_value_error_naming_the_argument(call, message):
     with pytest.raises(ValueError, match=message):
         call()
+
+
+# --------------------------------------------------------------------------- fusion weight
+def test_fusion_weight_by_hand():
+    # z1 - mean: (-1, 1, -1, 1), z2 - mean: (-2, 2, 2, -2): var1 1, var2 4, cov 0
+    z = np.array([[0.0, 0.0], [2.0, 4.0], [0.0, 4.0], [2.0, 0.0]])
+    w, var = fusion_weight(z)
+    assert w == pytest.approx(4 / 5) and var == pytest.approx(4 / 5)  # 1 * 4 / (1 + 4)
+
+
+def test_fusion_weight_is_the_minimum_of_the_variance_of_the_linear_map():
+    rng = np.random.default_rng(3)
+    z = rng.multivariate_normal([1.0, 1.0], [[0.04, 0.03], [0.03, 0.09]], size=200)
+    w, var = fusion_weight(z)
+    _, cov = fit_gaussian(z)
+    ws = np.linspace(w - 0.5, w + 0.5, 101)
+    v = [transform_linear([0.0, 0.0], cov, [[u, 1 - u]])[1][0, 0] for u in ws]
+    assert var == pytest.approx(transform_linear([0.0, 0.0], cov, [[w, 1 - w]])[1][0, 0])
+    assert var <= min(v) + 1e-15
+    assert var <= min(cov[0, 0], cov[1, 1])  # never worse than the better sensor alone
+
+
+def test_fusion_weight_independent_sensors_is_inverse_variance_weighting():
+    """True weight 0.09 / (0.01 + 0.09) = 0.9. With n = 4000 independent pairs the
+    estimate's standard error is about 0.0047 (delta method over both sample variances
+    and the sample covariance); the tolerance 0.02 is 4.2 of them: false-failure
+    probability below 1e-4 for a random seed."""
+    rng = np.random.default_rng(11)
+    z = np.column_stack([rng.normal(0.0, 0.1, 4000), rng.normal(0.0, 0.3, 4000)])
+    w, var = fusion_weight(z)
+    _, cov = fit_gaussian(z)
+    assert abs(w - 0.9) < 0.02
+    assert var == pytest.approx(fuse_gaussians([0.0, 0.0], [cov[0, 0], cov[1, 1]])[1], rel=0.01)
+
+
+def test_fusion_weight_correlated_errors_can_give_a_weight_outside_0_1():
+    # sensor 2 = sensor 1 + extra noise: trust sensor 1 alone (w = 1) ... or more
+    rng = np.random.default_rng(5)
+    e = rng.normal(size=500)
+    z = np.column_stack([e, 2.0 * e + 0.1 * rng.normal(size=500)])
+    w, _ = fusion_weight(z)
+    assert w > 1
+
+
+@pytest.mark.parametrize(
+    ("z", "message"),
+    [
+        (np.ones((4, 3)), r"shape \(\.\.\., n, 2\)"),
+        (np.ones(2), r"shape \(\.\.\., n, 2\)"),
+        (np.ones((2, 4, 2)), r"shape \(n, 2\)"),
+        (np.array([[1.0, 2.0]]), "n >= 2"),
+        (np.array([[1.0, 2.0], [np.inf, 1.0]]), "must be finite"),
+        (np.array([[1.0, 2.0], [2.0, 3.0], [0.0, 1.0]]), "differ by a constant"),
+    ],
+)
+def test_fusion_weight_rejects_bad_input(z, message):
+    with pytest.raises(ValueError, match=message):
+        fusion_weight(z)

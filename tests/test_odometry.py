@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from robotsense.odometry import (
     ackermann_step,
     arc_step,
+    calibrate_square_run,
     diff_drive_step,
     encoder_to_travel,
     icc_step,
@@ -375,3 +376,58 @@ def test_mecanum_validates():
 def test_bad_input_names_the_argument(call, message):
     with pytest.raises(ValueError, match=message):
         call()
+
+
+# --------------------------------------------------------------------------- square run
+def _square_log(side, laps, wheelbase, scale, per_side=10, per_turn=6):
+    """Logged wheel travels of `laps` counter-clockwise squares driven by a robot whose true
+    wheel travel is `scale` times the logged one and whose wheelbase is `wheelbase`."""
+    straight = np.full(per_side, side / per_side)
+    turn = np.full(per_turn, wheelbase * math.pi / 4 / per_turn)  # a quarter turn
+    true_l = np.concatenate([straight, -turn] * 4 * laps)
+    true_r = np.concatenate([straight, turn] * 4 * laps)
+    return true_l / scale, true_r / scale
+
+
+@pytest.mark.parametrize("laps", [1, 3])
+def test_calibrate_square_run_recovers_scale_and_wheelbase_of_noise_free_logs(laps):
+    ds_l, ds_r = _square_log(1.0, laps, 0.31, 1.02)
+    scale, b = calibrate_square_run(ds_l, ds_r, 1.0, laps)
+    assert scale == pytest.approx(1.02, rel=1e-12) and b == pytest.approx(0.31, rel=1e-12)
+
+
+def test_calibrate_square_run_closes_the_loop_of_dead_reckoning():
+    ds_l, ds_r = _square_log(2.0, 2, 0.29, 0.97)
+    nominal = integrate_odometry(np.zeros(3), ds_l, ds_r, 0.30)[-1]
+    scale, b = calibrate_square_run(ds_l, ds_r, 2.0, 2)
+    corrected = integrate_odometry(np.zeros(3), scale * ds_l, scale * ds_r, b)[-1]
+    assert np.hypot(*nominal[:2]) > 0.05  # the uncalibrated odometry does not close
+    np.testing.assert_allclose(corrected, [0.0, 0.0, 0.0], atol=1e-9)
+
+
+def test_calibrate_square_run_by_hand():
+    # one lap of a 1 m square in one interval per side and per turn, wheelbase 0.25 m
+    q = 0.25 * math.pi / 4
+    ds_l = np.array([1.0, -q] * 4) / 2  # the encoders report half the true travel
+    ds_r = np.array([1.0, q] * 4) / 2
+    assert calibrate_square_run(ds_l, ds_r, 1.0, 1) == pytest.approx((2.0, 0.25))
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        ((np.ones((2, 3)), np.ones((2, 3)), 1.0, 1), "1-D"),
+        ((np.zeros(0), np.zeros(0), 1.0, 1), "1-D"),
+        ((np.ones(3), np.ones(4), 1.0, 1), "shape of ds_left"),
+        ((np.ones(3), np.ones(3), 0.0, 1), "side must be > 0"),
+        ((np.ones(3), np.ones(3), 1.0, 0), "laps must be an integer"),
+        ((np.ones(3), np.ones(3), 1.0, 1.5), "laps must be an integer"),
+        ((np.ones(3), np.ones(3), 1.0, True), "laps must be an integer"),
+        ((-np.ones(3), -np.ones(3), 1.0, 1), "midpoint travel"),
+        ((np.ones(3), 0.5 * np.ones(3), 1.0, 1), "counter-clockwise"),
+        ((np.ones(3), np.array([1.0, np.nan, 1.0]), 1.0, 1), "finite"),
+    ],
+)
+def test_calibrate_square_run_rejects_bad_input(args, message):
+    with pytest.raises(ValueError, match=message):
+        calibrate_square_run(*args)

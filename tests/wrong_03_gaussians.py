@@ -299,6 +299,109 @@ def fit_gaussian(Z, p=None):
     ),
 ]
 
+#: The applied task: the weight of two sensors' readings with the least variance.
+_FUSION_HEAD = """
+def fusion_weight(Z):
+    Z = np.asarray(Z, dtype=float)
+    if Z.ndim != 2 or Z.shape[1] != 2 or Z.shape[0] < 2 or not np.all(np.isfinite(Z)):
+        raise ValueError("Z must be a finite array of shape (n, 2), n >= 2")
+    cov = np.cov(Z.T, bias=True)
+    v1, v2, c12 = cov[0, 0], cov[1, 1], cov[0, 1]
+    if v1 + v2 - 2 * c12 <= 1e-12 * (v1 + v2):
+        raise ValueError("z1 - z2 has no spread")
+"""
+
+WRONG += [
+    Wrong(
+        "fusion weight from the inverse standard deviations",
+        "fusion_weight",
+        _FUSION_HEAD
+        + """
+    w = np.sqrt(v2) / (np.sqrt(v1) + np.sqrt(v2))
+    var = w**2 * v1 + (1 - w) ** 2 * v2 + 2 * w * (1 - w) * c12
+    return float(w), float(var)
+""",
+        "fusion_weight_tests",
+    ),
+    Wrong(
+        "fusion weights swapped (more weight to the noisier sensor)",
+        "fusion_weight",
+        _FUSION_HEAD
+        + """
+    w = (v1 - c12) / (v1 + v2 - 2 * c12)
+    var = w**2 * v1 + (1 - w) ** 2 * v2 + 2 * w * (1 - w) * c12
+    return float(w), float(var)
+""",
+        "fusion_weight_tests",
+    ),
+    Wrong(
+        "fusion weight ignores the covariance of the two sensors",
+        "fusion_weight",
+        _FUSION_HEAD
+        + """
+    w = v2 / (v1 + v2)
+    var = w**2 * v1 + (1 - w) ** 2 * v2
+    return float(w), float(var)
+""",
+        "fusion_weight_tests",
+    ),
+    Wrong(
+        "fusion weight with np.cov's sample covariance (n - 1)",
+        "fusion_weight",
+        """
+def fusion_weight(Z):
+    Z = np.asarray(Z, dtype=float)
+    if Z.ndim != 2 or Z.shape[1] != 2 or Z.shape[0] < 2 or not np.all(np.isfinite(Z)):
+        raise ValueError("Z must be a finite array of shape (n, 2), n >= 2")
+    cov = np.cov(Z.T)
+    v1, v2, c12 = cov[0, 0], cov[1, 1], cov[0, 1]
+    if v1 + v2 - 2 * c12 <= 1e-12 * (v1 + v2):
+        raise ValueError("z1 - z2 has no spread")
+    w = (v2 - c12) / (v1 + v2 - 2 * c12)
+    var = w**2 * v1 + (1 - w) ** 2 * v2 + 2 * w * (1 - w) * c12
+    return float(w), float(var)
+""",
+        "fusion_weight_tests",
+    ),
+    Wrong(
+        "fusion weight: readings that differ by a constant not rejected",
+        "fusion_weight",
+        """
+def fusion_weight(Z):
+    Z = np.asarray(Z, dtype=float)
+    if Z.ndim != 2 or Z.shape[1] != 2 or Z.shape[0] < 2 or not np.all(np.isfinite(Z)):
+        raise ValueError("Z must be a finite array of shape (n, 2), n >= 2")
+    cov = np.cov(Z.T, bias=True)
+    v1, v2, c12 = cov[0, 0], cov[1, 1], cov[0, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = (v2 - c12) / (v1 + v2 - 2 * c12)
+    var = w**2 * v1 + (1 - w) ** 2 * v2 + 2 * w * (1 - w) * c12
+    return float(w), float(var)
+""",
+        "fusion_weight_hidden_tests",
+    ),
+    Wrong(
+        "moments returns lists for one set per row",
+        "moments",
+        "def moments(z, p=None):"
+        + _MOMENTS_HEAD
+        + """
+    w = w / np.sum(w, axis=-1, keepdims=True)
+    mean = np.sum(w * z, axis=-1)
+    dev = z - mean[..., None]
+    var = np.sum(w * dev**2, axis=-1)
+    if np.any(var <= (10 * np.finfo(float).eps * np.max(np.abs(z), axis=-1)) ** 2):
+        raise ValueError("z has zero variance")
+    skew = np.sum(w * dev**3, axis=-1) / var**1.5
+    kurt = np.sum(w * dev**4, axis=-1) / var**2 - 3
+    if z.ndim == 1:
+        return float(mean), float(var), float(skew), float(kurt)
+    return mean.tolist(), var.tolist(), skew.tolist(), kurt.tolist()
+""",
+        "moments_tests",
+    ),
+]
+
 HINTS: dict[str, str] = {
     "variance with n - 1 (ddof=1) where the moments are population moments": "not by n - 1",
     "standard deviation returned for the variance": "not the standard deviation",
@@ -312,4 +415,9 @@ HINTS: dict[str, str] = {
     "every candidate kept (no test of y <= f(x))": "keep a candidate x only if y <= f(x)",
     "y drawn from rand(0, 1) instead of rand(0, f_max)": "draw y from rand(0, f_max)",
     "covariance A cov instead of A cov A^T": "from both sides",
+    "fusion weight from the inverse standard deviations": "not the inverse standard deviations",
+    "fusion weights swapped (more weight to the noisier sensor)": "the weights are swapped",
+    "fusion weight ignores the covariance of the two sensors": "keep the covariance",
+    "fusion weight with np.cov's sample covariance (n - 1)": "population covariance",
+    "moments returns lists for one set per row": "got 'list'",
 }

@@ -257,6 +257,115 @@ def icc_step(pose, v_left, v_right, wheelbase, dt):
     ),
 ]
 
+#: The applied task: scale and wheelbase from a logged square run.
+_SQUARE_HEAD = """
+def calibrate_square_run(ds_left, ds_right, side, laps):
+    dl = np.asarray(ds_left, dtype=float)
+    dr = np.asarray(ds_right, dtype=float)
+    if dl.ndim != 1 or dl.size == 0 or dr.shape != dl.shape or not side > 0:
+        raise ValueError("ds_left and ds_right must be 1-D logs of one length, side > 0")
+    if not isinstance(laps, (int, np.integer)) or isinstance(laps, bool) or laps < 1:
+        raise ValueError("laps must be an integer >= 1")
+    if not np.all(np.isfinite(dl)) or not np.all(np.isfinite(dr)):
+        raise ValueError("the logs must be finite")
+    if not np.sum(dl + dr) > 0 or not np.sum(dr - dl) > 0:
+        raise ValueError("the run must go forward and counter-clockwise")
+"""
+
+WRONG += [
+    Wrong(
+        "square run: wheelbase without the scale correction",
+        "calibrate_square_run",
+        _SQUARE_HEAD
+        + """
+    scale = 4 * side * laps / (np.sum(dl + dr) / 2)
+    return float(scale), float(np.sum(dr - dl) / (2 * np.pi * laps))
+""",
+        "calibrate_square_run_tests",
+    ),
+    Wrong(
+        "square run: one full turn for the whole run, whatever the laps",
+        "calibrate_square_run",
+        _SQUARE_HEAD
+        + """
+    scale = 4 * side * laps / (np.sum(dl + dr) / 2)
+    return float(scale), float(scale * np.sum(dr - dl) / (2 * np.pi))
+""",
+        "calibrate_square_run_tests",
+    ),
+    Wrong(
+        "square run: scale inverted (logged over true distance)",
+        "calibrate_square_run",
+        _SQUARE_HEAD
+        + """
+    scale = (np.sum(dl + dr) / 2) / (4 * side * laps)
+    return float(scale), float(scale * np.sum(dr - dl) / (2 * np.pi * laps))
+""",
+        "calibrate_square_run_tests",
+    ),
+    Wrong(
+        "square run: distance from the absolute wheel travels (turns counted)",
+        "calibrate_square_run",
+        _SQUARE_HEAD
+        + """
+    scale = 4 * side * laps / (np.sum(np.abs(dl) + np.abs(dr)) / 2)
+    return float(scale), float(scale * np.sum(dr - dl) / (2 * np.pi * laps))
+""",
+        "calibrate_square_run_tests",
+    ),
+    Wrong(
+        "square run: laps not checked (0 divides by zero, 1.5 accepted)",
+        "calibrate_square_run",
+        """
+def calibrate_square_run(ds_left, ds_right, side, laps):
+    dl = np.asarray(ds_left, dtype=float)
+    dr = np.asarray(ds_right, dtype=float)
+    if dl.ndim != 1 or dl.size == 0 or dr.shape != dl.shape or not side > 0:
+        raise ValueError("ds_left and ds_right must be 1-D logs of one length, side > 0")
+    if not np.sum(dl + dr) > 0 or not np.sum(dr - dl) > 0:
+        raise ValueError("the run must go forward and counter-clockwise")
+    scale = 4 * side * laps / (np.sum(dl + dr) / 2)
+    return float(scale), float(scale * np.sum(dr - dl) / (2 * np.pi * laps))
+""",
+        "calibrate_square_run_hidden_tests",
+    ),
+    Wrong(
+        "diff_drive_step returns a list",
+        "diff_drive_step",
+        """
+def diff_drive_step(pose, ds_left, ds_right, wheelbase):
+    pose = np.asarray(pose, dtype=float)
+    if pose.ndim == 0 or pose.shape[-1] != 3 or np.any(np.asarray(wheelbase) <= 0):
+        raise ValueError("pose must have shape (..., 3) and wheelbase > 0")
+    ds = (np.asarray(ds_right) + np.asarray(ds_left)) / 2
+    dtheta = (np.asarray(ds_right) - np.asarray(ds_left)) / wheelbase
+    x = pose[..., 0] + ds * np.cos(pose[..., 2] + dtheta / 2)
+    y = pose[..., 1] + ds * np.sin(pose[..., 2] + dtheta / 2)
+    theta = pose[..., 2] + dtheta
+    theta = theta - 2 * np.pi * np.floor((theta + np.pi) / (2 * np.pi))
+    return np.stack(np.broadcast_arrays(x, y, theta), axis=-1).tolist()
+""",
+        "diff_drive_step_tests",
+    ),
+    Wrong(
+        "encoder_to_travel with a renamed parameter (radius, not wheel_radius)",
+        "encoder_to_travel",
+        """
+def encoder_to_travel(counts, cpr, radius):
+    counts = np.asarray(counts, dtype=float)
+    cpr = np.asarray(cpr, dtype=float)
+    r = np.asarray(radius, dtype=float)
+    if not (np.all(np.isfinite(counts)) and np.all(np.isfinite(cpr)) and np.all(np.isfinite(r))):
+        raise ValueError("inputs must be finite")
+    if np.any(cpr <= 0) or np.any(r <= 0):
+        raise ValueError("cpr and radius must be > 0")
+    travel = r * 2 * np.pi * counts / (4 * cpr)
+    return float(travel) if travel.ndim == 0 else travel
+""",
+        "encoder_to_travel_tests",
+    ),
+]
+
 #: Label -> a piece of the hint the catching cell must print.
 HINTS: dict[str, str] = {
     "wrap_angle with atan2(sin, cos): pi maps to +pi": "pi itself maps to -pi",
@@ -270,4 +379,10 @@ HINTS: dict[str, str] = {
     "ICC on the wrong side of the robot": "ICC lies to the left",
     "ICC rotation by omega instead of omega * dt": "omega * dt",
     "straight line (v_r = v_l) not handled in the ICC step": "drives straight",
+    "square run: wheelbase without the scale correction": "with the scale s",
+    "square run: one full turn for the whole run, whatever the laps": "divide by 2 pi N",
+    "square run: scale inverted (logged over true distance)": "not its inverse",
+    "square run: distance from the absolute wheel travels (turns counted)": "with signs",
+    "diff_drive_step returns a list": "got 'list'",
+    "encoder_to_travel with a renamed parameter (radius, not wheel_radius)": "the parameters must",
 }

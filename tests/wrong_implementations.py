@@ -259,6 +259,68 @@ def precision(readings, value_range, axis=-1):
     ),
 ]
 
+SENSORS += [
+    # mistakes that only the visible tests' checks of the parameters and of the type of the
+    # result catch (issue 12: a renamed parameter, a list where an array is expected)
+    Wrong(
+        "speed_of_sound with a renamed parameter (temp, not temp_c)",
+        "speed_of_sound",
+        """
+def speed_of_sound(temp):
+    t = np.asarray(temp, dtype=float)
+    if np.any(~(t > -273.15)):
+        raise ValueError("temp must be above absolute zero, -273.15 °C")
+    c = 331.3 + 0.606 * t
+    return float(c) if c.ndim == 0 else c
+""",
+        "speed_of_sound_tests",
+    ),
+    Wrong(
+        "classify_sensor returns a list, not a tuple",
+        "classify_sensor",
+        """
+def classify_sensor(name):
+    table = {
+        "infrared proximity": ["exteroceptive", "active"],
+        "sonar": ["exteroceptive", "active"],
+        "lidar": ["exteroceptive", "active"],
+        "structured-light depth camera": ["exteroceptive", "active"],
+        "radar": ["exteroceptive", "active"],
+        "camera": ["exteroceptive", "passive"],
+        "microphone": ["exteroceptive", "passive"],
+        "ambient light": ["exteroceptive", "passive"],
+        "thermometer": ["exteroceptive", "passive"],
+        "compass": ["exteroceptive", "passive"],
+        "gps": ["exteroceptive", "passive"],
+        "bump switch": ["exteroceptive", "passive"],
+        "wheel encoder": ["proprioceptive", "active"],
+        "accelerometer": ["proprioceptive", "passive"],
+        "gyroscope": ["proprioceptive", "passive"],
+        "speedometer": ["proprioceptive", "active"],
+        "battery level": ["proprioceptive", "passive"],
+    }
+    if not isinstance(name, str) or " ".join(name.lower().split()) not in table:
+        raise ValueError(f"name must be a known sensor (got {name!r})")
+    return table[" ".join(name.lower().split())]
+""",
+        "classify_sensor_tests",
+    ),
+    Wrong(
+        "precision returns a list for several rows",
+        "precision",
+        """
+def precision(readings, value_range, axis=-1):
+    z = np.asarray(readings, dtype=float)
+    if np.any(np.asarray(value_range) <= 0) or z.ndim == 0 or z.shape[axis] < 2:
+        raise ValueError("value_range must be > 0 and readings hold at least 2 values")
+    with np.errstate(divide="ignore"):
+        p = value_range / np.std(z, axis=axis)
+    return float(p) if np.ndim(p) == 0 else p.tolist()
+""",
+        "precision_tests",
+    ),
+]
+
 # ----------------------------------------------------------------------------- 02_calibration
 CALIBRATION: list[Wrong] = [
     Wrong(
@@ -496,6 +558,166 @@ def air_temperature(speed):
     ),
 ]
 
+CALIBRATION += [
+    Wrong(
+        "infrared_distance returns a 0-d array for a scalar reading",
+        "infrared_distance",
+        """
+def infrared_distance(reading, fit):
+    a, c = fit
+    if a <= 0:
+        raise ValueError("a must be > 0")
+    excess = np.asarray(reading, dtype=float) - c
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(excess > 0, np.sqrt(a / excess), np.inf)
+""",
+        "infrared_distance_tests",
+    ),
+    Wrong(
+        "windowed_range_model returns lists, not arrays",
+        "windowed_range_model",
+        """
+def windowed_range_model(d, z, width, lo=None, hi=None):
+    d = np.asarray(d, dtype=float).ravel()
+    z = np.asarray(z, dtype=float).ravel()
+    if d.shape != z.shape or d.size == 0 or not width > 0:
+        raise ValueError("bad input")
+    lo = d.min() if lo is None else lo
+    hi = d.max() if hi is None else hi
+    if lo > hi:
+        raise ValueError("lo must be <= hi")
+    n = max(1, math.ceil((hi - lo) / width))
+    edges = [lo + width * k for k in range(n + 1)]
+    centres, mean, std, count = [], [], [], []
+    for k in range(n):
+        last = k == n - 1
+        inside = (d >= edges[k]) & ((d <= edges[k + 1]) if last else (d < edges[k + 1]))
+        centres.append((edges[k] + edges[k + 1]) / 2)
+        count.append(int(inside.sum()))
+        mean.append(float(z[inside].mean()) if inside.any() else math.nan)
+        std.append(float(z[inside].std()) if inside.any() else math.nan)
+    return edges, centres, mean, std, count
+""",
+        "windowed_range_model_tests",
+    ),
+    Wrong(
+        "usable range judged by the mean error (bias) only",
+        "usable_range",
+        """
+def usable_range(d, readings, fit, max_error):
+    d = np.asarray(d, dtype=float)
+    r = np.asarray(readings, dtype=float)
+    if d.ndim != 1 or d.size == 0 or np.any(d <= 0) or np.any(np.diff(d) <= 0):
+        raise ValueError("d must be 1-D, > 0 and increasing")
+    if r.ndim != 2 or r.shape[0] != d.size or r.shape[1] < 1:
+        raise ValueError("readings must have shape (m, n)")
+    a, c = fit
+    if a <= 0 or max_error <= 0:
+        raise ValueError("a and max_error must be > 0")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        est = np.where(r > c, np.sqrt(a / (r - c)), np.inf)
+    ok = np.abs(np.mean(est - d[:, None], axis=1)) <= max_error
+    best, best_length, start = None, 0, None
+    for i, good in enumerate(list(ok) + [False]):
+        if good and start is None:
+            start = i
+        elif not good and start is not None:
+            if i - start > best_length:
+                best, best_length = start, i - start
+            start = None
+    if best is None:
+        return math.nan, math.nan
+    return float(d[best]), float(d[best + best_length - 1])
+""",
+        "usable_range_tests",
+    ),
+    Wrong(
+        "usable range judged by the spread of the estimates only (bias ignored)",
+        "usable_range",
+        """
+def usable_range(d, readings, fit, max_error):
+    d = np.asarray(d, dtype=float)
+    r = np.asarray(readings, dtype=float)
+    if d.ndim != 1 or d.size == 0 or np.any(d <= 0) or np.any(np.diff(d) <= 0):
+        raise ValueError("d must be 1-D, > 0 and increasing")
+    if r.ndim != 2 or r.shape[0] != d.size or r.shape[1] < 1:
+        raise ValueError("readings must have shape (m, n)")
+    a, c = fit
+    if a <= 0 or max_error <= 0:
+        raise ValueError("a and max_error must be > 0")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        est = np.where(r > c, np.sqrt(a / (r - c)), np.inf)
+    ok = np.std(est, axis=1) <= max_error
+    best, best_length, start = None, 0, None
+    for i, good in enumerate(list(ok) + [False]):
+        if good and start is None:
+            start = i
+        elif not good and start is not None:
+            if i - start > best_length:
+                best, best_length = start, i - start
+            start = None
+    if best is None:
+        return math.nan, math.nan
+    return float(d[best]), float(d[best + best_length - 1])
+""",
+        "usable_range_tests",
+    ),
+    Wrong(
+        "usable range from the first to the last usable distance (gaps ignored)",
+        "usable_range",
+        """
+def usable_range(d, readings, fit, max_error):
+    d = np.asarray(d, dtype=float)
+    r = np.asarray(readings, dtype=float)
+    if d.ndim != 1 or d.size == 0 or np.any(d <= 0) or np.any(np.diff(d) <= 0):
+        raise ValueError("d must be 1-D, > 0 and increasing")
+    if r.ndim != 2 or r.shape[0] != d.size or r.shape[1] < 1:
+        raise ValueError("readings must have shape (m, n)")
+    a, c = fit
+    if a <= 0 or max_error <= 0:
+        raise ValueError("a and max_error must be > 0")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        est = np.where(r > c, np.sqrt(a / (r - c)), np.inf)
+    ok = np.sqrt(np.mean((est - d[:, None]) ** 2, axis=1)) <= max_error
+    if not ok.any():
+        return math.nan, math.nan
+    return float(d[ok][0]), float(d[ok][-1])
+""",
+        "usable_range_tests",
+    ),
+    Wrong(
+        "usable range: of equally long runs the farthest",
+        "usable_range",
+        """
+def usable_range(d, readings, fit, max_error):
+    d = np.asarray(d, dtype=float)
+    r = np.asarray(readings, dtype=float)
+    if d.ndim != 1 or d.size == 0 or np.any(d <= 0) or np.any(np.diff(d) <= 0):
+        raise ValueError("d must be 1-D, > 0 and increasing")
+    if r.ndim != 2 or r.shape[0] != d.size or r.shape[1] < 1:
+        raise ValueError("readings must have shape (m, n)")
+    a, c = fit
+    if a <= 0 or max_error <= 0:
+        raise ValueError("a and max_error must be > 0")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        est = np.where(r > c, np.sqrt(a / (r - c)), np.inf)
+    ok = np.sqrt(np.mean((est - d[:, None]) ** 2, axis=1)) <= max_error
+    best, best_length, start = None, 0, None
+    for i, good in enumerate(list(ok) + [False]):
+        if good and start is None:
+            start = i
+        elif not good and start is not None:
+            if i - start >= best_length:
+                best, best_length = start, i - start
+            start = None
+    if best is None:
+        return math.nan, math.nan
+    return float(d[best]), float(d[best + best_length - 1])
+""",
+        "usable_range_hidden_tests",
+    ),
+]
+
 BANK: dict[str, list[Wrong]] = {"01_sensors": SENSORS, "02_calibration": CALIBRATION}
 
 #: Label -> a piece of the hint the catching cell must print (for mistakes it recognises).
@@ -510,6 +732,9 @@ HINTS: dict[str, str] = {
     "sample standard deviation (ddof=1) where the population one is specified": "ddof=0",
     "variance for standard deviation": "not by the variance",
     "speed of sound taken from the library": "must not use the robotsense library",
+    "speed_of_sound with a renamed parameter (temp, not temp_c)": "the parameters must be",
+    "classify_sensor returns a list, not a tuple": "got 'list'",
+    "precision returns a list for several rows": "got 'list'",
     "infrared fit with 1/d instead of 1/d**2": "1/d**2, not 1/d",
     "infrared fit without the offset": "fit the offset c",
     "infrared fit taken from the library": "must not use the robotsense library",
@@ -520,6 +745,11 @@ HINTS: dict[str, str] = {
     "last window half-open: the largest distance is lost": "last window is closed",
     "sonar time of flight not halved": "speed / 2",
     "air temperature in kelvin": "kelvin",
+    "infrared_distance returns a 0-d array for a scalar reading": "got 'numpy array'",
+    "windowed_range_model returns lists, not arrays": "got 'list'",
+    "usable range judged by the mean error (bias) only": "the mean error (the bias) alone",
+    "usable range judged by the spread of the estimates only (bias ignored)": "misses a bias",
+    "usable range from the first to the last usable distance (gaps ignored)": "consecutive",
 }
 
 

@@ -40,6 +40,7 @@ __all__ = [
     "infrared_reading",
     "rms",
     "travel_between_updates",
+    "usable_range",
     "windowed_range_model",
 ]
 
@@ -192,6 +193,91 @@ def infrared_distance(reading: ArrayLike, fit: InfraredFit) -> float | np.ndarra
     with np.errstate(divide="ignore"):
         out = np.where(excess > 0, np.sqrt(a / np.where(excess > 0, excess, 1.0)), np.inf)
     return scalar_or_array(out)
+
+
+def usable_range(
+    d: ArrayLike, readings: ArrayLike, fit: InfraredFit | tuple[float, float], max_error: float
+) -> tuple[float, float]:
+    r"""The range of distances in which a calibrated infrared sensor is good enough.
+
+    At each calibration distance :math:`d_i` the sensor took :math:`n` readings
+    :math:`r_{ij}`. Each reading is turned into a distance with the inverted model of
+    :func:`infrared_distance`, :math:`\hat d_{ij} = \sqrt{a / (r_{ij} - c)}` (``inf`` for
+    :math:`r_{ij} \le c`), and the distance is judged by the root-mean-square error of its
+    estimates,
+
+    .. math:: e_i = \sqrt{\frac1n \sum_{j=1}^{n} (\hat d_{ij} - d_i)^2},
+
+    which holds both the bias (saturation near the sensor, a wrong fit) and the spread
+    (noise far away): :math:`e_i^2 = \text{bias}_i^2 + \sigma_i^2`. A distance is usable if
+    :math:`e_i \le` ``max_error``. The usable range is the longest run of consecutive
+    usable calibration distances; of equally long runs the one nearest the sensor.
+
+    Parameters
+    ----------
+    d : array_like
+        Calibration distances in m, shape (m,), > 0 and strictly increasing.
+    readings : array_like
+        Readings (reading units), shape (m, n) with n >= 1: row i holds the readings at
+        ``d[i]``. Finite.
+    fit : InfraredFit or tuple of float
+        The calibration ``(a, c)`` with ``a > 0``.
+    max_error : float
+        Largest acceptable RMS distance error in m, > 0.
+
+    Returns
+    -------
+    tuple of float
+        ``(d_lo, d_hi)``, the first and the last distance of the usable range in m;
+        ``(nan, nan)`` if no distance is usable.
+
+    Raises
+    ------
+    ValueError
+        If ``d`` is not 1-D, empty, not > 0 or not strictly increasing, ``readings`` does
+        not have shape (m, n) with n >= 1, ``fit.a <= 0``, ``max_error <= 0`` or an input
+        is not finite.
+
+    References
+    ----------
+    Prorok et al. (2010), Fig. 5 (calibrated range models of the Khepera III infrared
+    and ultrasound sensors over their operating range); the error propagation of the
+    inverted model is in the book's chapter 2, "Why the error grows with distance".
+    """
+    d_arr = require_positive(d, "d")
+    if d_arr.ndim != 1 or d_arr.size == 0:
+        raise ValueError(f"d must be a non-empty 1-D array (got shape {d_arr.shape})")
+    if np.any(np.diff(d_arr) <= 0):
+        raise ValueError("d must be strictly increasing")
+    r = as_array(readings, "readings")
+    if r.ndim != 2 or r.shape[0] != d_arr.size or r.shape[1] < 1:
+        raise ValueError(f"readings must have shape ({d_arr.size}, n) with n >= 1 (got {r.shape})")
+    if isinstance(fit, InfraredFit):
+        a, c = _check_fit(fit)
+    else:
+        try:
+            a, c = (float(as_array(v, "fit")) for v in fit)
+        except TypeError:
+            raise ValueError(f"fit must be the pair (a, c) (got {fit!r})") from None
+    if not a > 0:
+        raise ValueError(f"fit: a must be > 0 to invert the model (got {a})")
+    tol = float(require_positive(max_error, "max_error"))
+    excess = r - c
+    with np.errstate(divide="ignore"):
+        est = np.where(excess > 0, np.sqrt(a / np.where(excess > 0, excess, 1.0)), np.inf)
+    error = np.sqrt(np.mean((est - d_arr[:, None]) ** 2, axis=1))
+    usable = error <= tol
+    best_start, best_len, start = -1, 0, None
+    for i, ok in enumerate([*usable.tolist(), False]):
+        if ok and start is None:
+            start = i
+        elif not ok and start is not None:
+            if i - start > best_len:
+                best_start, best_len = start, i - start
+            start = None
+    if best_len == 0:
+        return math.nan, math.nan
+    return float(d_arr[best_start]), float(d_arr[best_start + best_len - 1])
 
 
 # --------------------------------------------------------------------------- range model

@@ -51,6 +51,7 @@ __all__ = [
     "fit_gaussian",
     "fit_normal",
     "fuse_gaussians",
+    "fusion_weight",
     "gaussian_mass_within",
     "moments",
     "polar_to_cartesian",
@@ -915,3 +916,69 @@ def fuse_gaussians(
         "means and variances must have shapes (n,) and (n,) for scalars or (n, k) and "
         f"(n, k, k) for vectors (got {mu.shape} and {var.shape})"
     )
+
+
+def fusion_weight(Z: ArrayLike) -> tuple[float, float]:
+    r"""The weight that makes the combination of two sensors' readings least uncertain.
+
+    Two sensors read the same quantity at the same times: row ``i`` of ``Z`` is the
+    pair :math:`(z_{1,i}, z_{2,i})`. Moment matching (:func:`fit_gaussian`, population
+    covariance) gives their variances and covariance,
+
+    .. math:: \Sigma = \begin{pmatrix} \sigma_1^2 & \sigma_{12} \\
+                                       \sigma_{12} & \sigma_2^2 \end{pmatrix}.
+
+    The combination :math:`\hat z = w z_1 + (1 - w) z_2` is the linear map
+    :math:`A = (w,\ 1 - w)` of the pair, so (:func:`transform_linear`) its variance is
+
+    .. math:: v(w) = A \Sigma A^\mathsf{T}
+              = w^2 \sigma_1^2 + (1 - w)^2 \sigma_2^2 + 2 w (1 - w) \sigma_{12},
+
+    a parabola in :math:`w` with its minimum at
+
+    .. math:: w^* = \frac{\sigma_2^2 - \sigma_{12}}{\sigma_1^2 + \sigma_2^2 - 2\sigma_{12}}.
+
+    For independent sensors (:math:`\sigma_{12} = 0`) this is inverse-variance
+    weighting, :math:`w^* = \sigma_2^2 / (\sigma_1^2 + \sigma_2^2)`, as in
+    :func:`fuse_gaussians`; with correlated errors :math:`w^*` can lie outside
+    :math:`[0, 1]`. :math:`w^* = 1` means: trust sensor 1 alone.
+
+    Parameters
+    ----------
+    Z : array_like, shape (n, 2)
+        Paired readings of the two sensors (same unit), n >= 2, finite.
+
+    Returns
+    -------
+    tuple of float
+        ``(w, var)``: the weight :math:`w^*` of sensor 1 and the variance
+        :math:`v(w^*)` of the combination (unit²).
+
+    Raises
+    ------
+    ValueError
+        If ``Z`` does not have shape (n, 2) with n >= 2 or is not finite, or if the
+        difference of the readings has no spread,
+        :math:`\sigma_1^2 + \sigma_2^2 - 2\sigma_{12} \le 10^{-12}(\sigma_1^2 +
+        \sigma_2^2)` (then every weight gives the same variance).
+
+    References
+    ----------
+    Thrun, Burgard & Fox (2005), Section 3.2 (the product of Gaussians weights two
+    independent estimates by their inverse variances); the variance of a linear map is
+    the error propagation law (Siegwart, Nourbakhsh & Scaramuzza 2011, chapter 4).
+    """
+    z_arr = require_shape(Z, "Z", (None, 2))
+    if z_arr.ndim != 2 or z_arr.shape[0] < 2:
+        raise ValueError(f"Z must have shape (n, 2) with n >= 2 (got shape {z_arr.shape})")
+    _, cov = fit_gaussian(z_arr)
+    v1, v2, c12 = float(cov[0, 0]), float(cov[1, 1]), float(cov[0, 1])
+    spread = v1 + v2 - 2.0 * c12
+    if not spread > 1e-12 * (v1 + v2):
+        raise ValueError(
+            "Z: the two sensors' readings differ by a constant (no spread of z1 - z2): "
+            "every weight gives the same variance"
+        )
+    w = (v2 - c12) / spread
+    var = w * w * v1 + (1.0 - w) ** 2 * v2 + 2.0 * w * (1.0 - w) * c12
+    return float(w), float(max(var, 0.0))

@@ -11,6 +11,8 @@ headings wrapped to ``[-π, π)`` (ALGORITHMS.md, "Conventions" and "Odometry").
   (unicycle, synchronous drive) or a constant body twist (mecanum, XR4000).
 - :func:`integrate_odometry`, :func:`velocity_dead_reckoning`: whole logs at once.
 - :func:`encoder_to_travel`: wheel travel from quadrature counts.
+- :func:`calibrate_square_run`: the wheel scale and the effective wheelbase from a logged
+  run around a square that ends where it started.
 - :func:`mecanum_forward`, :func:`mecanum_inverse`, :func:`mecanum_residual`,
   :func:`ackermann_step`: the other drives of seed 001, slide "Locomotion of Wheeled Robots".
 - :func:`wrap_angle`: the angle convention, shared with :mod:`robotsense.motion`.
@@ -37,6 +39,7 @@ from .sensors import encoder_angle
 __all__ = [
     "ackermann_step",
     "arc_step",
+    "calibrate_square_run",
     "diff_drive_step",
     "encoder_to_travel",
     "icc_step",
@@ -651,6 +654,83 @@ def encoder_to_travel(
     phi = np.asarray(encoder_angle(counts, cpr))
     phi, r = broadcast(counts=phi, wheel_radius=r)
     return scalar_or_array(r * phi)
+
+
+def calibrate_square_run(
+    ds_left: ArrayLike, ds_right: ArrayLike, side: float, laps: int
+) -> tuple[float, float]:
+    r"""Wheel scale and effective wheelbase from a logged run around a square.
+
+    The robot drove ``laps`` times counter-clockwise around a square of side ``side``
+    (straight sides, quarter turns to the left on the spot) and ended where it started,
+    facing the same way. The log holds the wheel travels :math:`\Delta s_{l,k}`,
+    :math:`\Delta s_{r,k}` of every interval as the encoders report them (with the
+    nominal wheel radius). Two systematic errors are estimated:
+
+    - a common **scale** :math:`s` of both wheels (true travel = :math:`s` times the
+      logged travel, e.g. worn tyres). The midpoint travelled :math:`4\,L\,N` along the
+      sides (:math:`L` the side, :math:`N` the laps) and nothing in the turns on the spot:
+
+      .. math:: s = \frac{4\,L\,N}{\sum_k (\Delta s_{l,k} + \Delta s_{r,k}) / 2};
+
+    - the **effective wheelbase** :math:`b` (the distance between the wheels' contact
+      points). The robot turned by exactly :math:`2\pi N` in total, and
+      :math:`\Delta\theta_k = s(\Delta s_{r,k} - \Delta s_{l,k}) / b`:
+
+      .. math:: b = \frac{s \sum_k (\Delta s_{r,k} - \Delta s_{l,k})}{2\pi N}.
+
+    Dead reckoning with the wheel travels times :math:`s` and the wheelbase :math:`b`
+    then closes the loop in heading and in distance travelled.
+
+    Parameters
+    ----------
+    ds_left, ds_right : array_like
+        Logged travels of the left and right wheel in m, 1-D of the same length n >= 1,
+        finite.
+    side : float
+        Side of the square in m, > 0.
+    laps : int
+        Number of laps, an integer >= 1.
+
+    Returns
+    -------
+    tuple of float
+        ``(scale, wheelbase)``: the dimensionless scale :math:`s` and :math:`b` in m.
+
+    Raises
+    ------
+    ValueError
+        If the logs are not 1-D of the same length n >= 1 or not finite, ``side <= 0``,
+        ``laps`` is not an integer >= 1, the logged midpoint travel is not > 0 or the
+        logged turn :math:`\sum_k (\Delta s_{r,k} - \Delta s_{l,k})` is not > 0 (no
+        counter-clockwise run).
+
+    References
+    ----------
+    Borenstein & Feng (1996), "Measurement and correction of systematic odometry errors
+    in mobile robots", IEEE Trans. Robotics and Automation 12(6) (the square-path test,
+    UMBmark, which also separates unequal wheel diameters with a clockwise run);
+    Siegwart, Nourbakhsh & Scaramuzza (2011), chapter 5 (odometric position error).
+    """
+    dl = as_array(ds_left, "ds_left")
+    dr = as_array(ds_right, "ds_right")
+    if dl.ndim != 1 or dl.size == 0:
+        raise ValueError(f"ds_left must be a non-empty 1-D log (got shape {dl.shape})")
+    if dr.shape != dl.shape:
+        raise ValueError(f"ds_right must have the shape of ds_left (got {dr.shape} and {dl.shape})")
+    length = float(require_positive(side, "side"))
+    if isinstance(laps, bool) or not isinstance(laps, (int, np.integer)) or laps < 1:
+        raise ValueError(f"laps must be an integer >= 1 (got {laps!r})")
+    travel = float(np.sum(dl + dr) / 2.0)
+    if not travel > 0:
+        raise ValueError(f"the logged midpoint travel must be > 0 (got {travel})")
+    turn = float(np.sum(dr - dl))
+    if not turn > 0:
+        raise ValueError(
+            "the logged turn sum(ds_right - ds_left) must be > 0: a counter-clockwise run"
+        )
+    scale = 4.0 * length * int(laps) / travel
+    return scale, scale * turn / (_TWO_PI * int(laps))
 
 
 # --------------------------------------------------------------------------- mecanum

@@ -226,3 +226,19 @@ def test_bibliography_lists_every_reference(built: bh.Book) -> None:
         plain = re.sub(r"\\['\"`^~]", "", plain)
         where = [p for p, text in pages.items() if plain in text]
         assert where, f"reference {title!r} is not in any bibliography (never cited?)"
+
+
+# --------------------------------------------------------------------------- the landing page
+def test_landing_page_links_every_chapter_and_assignment(built: bh.Book) -> None:
+    raw = (built.html / "intro.html").read_text()
+    article = raw[raw.find("<article") : raw.find("</article>")]  # not the sidebar's links
+    linked = {href.split("#")[0] for href in re.findall(r'href="([^"#][^"]*)"', article)}
+    pages = [p for p in toc_pages() if p.startswith(("chapters/", "exercises/"))]
+    missing = [p for p in pages if f"{p}.html" not in linked]
+    assert not missing, f"intro.md does not link these pages of the toc: {missing}"
+
+
+def test_landing_page_cites_only_what_readers_can_follow(built: bh.Book) -> None:
+    text = bh.page_text(built.html / "intro.html").lower()
+    for word in ("seed 0", "seeds", "slides", "lecture notes", "algorithms.md", "contract"):
+        assert word not in text, f"the landing page cites {word!r}, which readers cannot follow"

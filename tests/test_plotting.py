@@ -1,8 +1,11 @@
-"""Tests of robotsense.plotting: every function draws into the given Axes and returns it.
+"""Tests of robotsense.plotting: the book's figure style, and every plot function draws
+into the given Axes and returns it.
 
-Uses the Agg backend and a Figure made without pyplot, so no global state is involved.
+Uses the Agg backend and Figures made without pyplot; the style tests restore
+matplotlib's parameters, so no global state leaks between tests.
 """
 
+import base64
 import subprocess
 import sys
 
@@ -15,6 +18,7 @@ import pytest  # noqa: E402
 from matplotlib.container import ErrorbarContainer  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from robotsense import plotting  # noqa: E402
 from robotsense.calibration import InfraredFit, windowed_range_model  # noqa: E402
 from robotsense.plotting import (  # noqa: E402
     plot_calibration,
@@ -150,3 +154,134 @@ def test_plot_calibration_fit_needs_positive_distances(ax):
         plot_calibration(ax, [0.0, 0.0], [1.0, 2.0], InfraredFit(1.0, 0.0))
     with pytest.raises(ValueError, match="t and a must have the same length"):
         plot_quadrature(ax, [0, 1], [0, 0], t=[0.0])
+
+
+# --------------------------------------------------------------------------- the style
+def png_chunks(data: bytes) -> dict[bytes, list[bytes]]:
+    """The chunks of a PNG file by type."""
+    import struct
+
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    chunks: dict[bytes, list[bytes]] = {}
+    pos = 8
+    while pos < len(data):
+        length, kind = struct.unpack(">I4s", data[pos : pos + 8])
+        chunks.setdefault(kind, []).append(data[pos + 8 : pos + 8 + length])
+        pos += 12 + length
+    return chunks
+
+
+def test_figsize_fills_the_text_column_or_the_full_width():
+    assert plotting.TEXT_WIDTH_IN * plotting.CSS_PX_PER_INCH == plotting.TEXT_WIDTH_PX
+    assert plotting.FULL_WIDTH_IN * plotting.CSS_PX_PER_INCH == plotting.FULL_WIDTH_PX
+    assert plotting.figsize() == pytest.approx((7.0, 7.0 * 0.45))
+    assert plotting.figsize("full", 0.5) == pytest.approx((9.5, 4.75))
+    assert plotting.figsize(0.5, 1.0) == pytest.approx((3.5, 3.5))
+    assert plotting.PNG_DPI == 2 * plotting.CSS_PX_PER_INCH  # hi-DPI: 2 image px per screen px
+
+
+@pytest.mark.parametrize(
+    ("width", "aspect", "message"),
+    [
+        ("margin", 0.5, "width must be 'text', 'full' or a fraction"),
+        (1.5, 0.5, r"must be in \(0, 1\]"),
+        (0.0, 0.5, r"must be in \(0, 1\]"),
+        ("text", 0.0, "aspect must be > 0"),
+        ("text", float("nan"), "aspect must be > 0"),
+    ],
+)
+def test_figsize_rejects_bad_sizes(width, aspect, message):
+    with pytest.raises(ValueError, match=message):
+        plotting.figsize(width, aspect)
+
+
+def test_book_rcparams_are_valid_matplotlib_parameters_with_legible_fonts():
+    params = plotting.book_rcparams()
+    with matplotlib.rc_context(params):  # raises on an unknown key or a bad value
+        assert matplotlib.rcParams["savefig.dpi"] == plotting.PNG_DPI
+        assert matplotlib.rcParams["figure.figsize"] == pytest.approx(plotting.figsize())
+        fig = Figure()
+        ax = fig.add_subplot()
+        ax.plot([0, 1])
+        ax.legend(["a line"])
+        assert plotting.smallest_font_pt(fig) == plotting.SMALL_FONT_PT
+    # 9 pt at 96/72 px per pt: 12 px on screen, above the 9 px the browser test asks for
+    assert plotting.SMALL_FONT_PT * plotting.CSS_PX_PER_INCH / 72 >= 9
+
+
+def test_smallest_font_counts_drawn_text_only():
+    fig = Figure()
+    ax = fig.add_subplot()
+    ax.plot([0, 1])
+    ax.tick_params(labelsize=7)
+    assert plotting.smallest_font_pt(fig) == 7
+    ax.axis("off")  # the tick labels are no longer drawn
+    ax.text(0.5, 0.5, "a box", fontsize=11)
+    ax.text(0.5, 0.2, "hidden", fontsize=5, visible=False)
+    ax.set_title("")
+    assert plotting.smallest_font_pt(fig) == 11
+    assert plotting.smallest_font_pt(Figure()) == float("inf")
+
+
+def test_figure_png_is_hi_dpi_shown_at_half_size_and_records_its_smallest_font():
+    with matplotlib.rc_context(plotting.book_rcparams()):
+        fig = Figure(figsize=plotting.figsize("text", 0.4))
+        ax = fig.add_subplot()
+        ax.plot([0, 1], [0, 1])
+        ax.set_xlabel("distance (m)")
+        ax.legend(["line"], fontsize=8)
+        data, meta = plotting.figure_png(fig)
+    raw = base64.b64decode(data)
+    chunks = png_chunks(raw)
+    width_px = int.from_bytes(chunks[b"IHDR"][0][:4], "big")
+    ppm = int.from_bytes(chunks[b"pHYs"][0][:4], "big")
+    assert ppm * 0.0254 == pytest.approx(plotting.PNG_DPI, abs=0.5)
+    assert meta == {"width": round(width_px / 2)}
+    # cropped to its content, the figure stays within a few pixels of the text column
+    assert abs(meta["width"] - plotting.TEXT_WIDTH_PX) <= 8
+    texts = dict(t.split(b"\x00", 1) for t in chunks[b"tEXt"])
+    assert float(texts[plotting.MIN_FONT_KEY.encode()]) == 8
+
+
+def test_figure_png_of_an_empty_figure_is_nothing():
+    assert plotting.figure_png(Figure()) is None
+
+
+class FakeFormatter:
+    def __init__(self):
+        self.types = {}
+
+    def for_type(self, cls, func):
+        self.types[cls] = func
+
+    def pop(self, cls, default=None):
+        return self.types.pop(cls, default)
+
+
+class FakeShell:
+    def __init__(self):
+        mimes = ("image/png", "image/svg+xml", "application/pdf", "image/jpeg")
+        self.display_formatter = type("DF", (), {"formatters": {m: FakeFormatter() for m in mimes}})
+
+
+def test_use_book_style_sets_parameters_and_one_png_formatter():
+    shell = FakeShell()
+    formatters = shell.display_formatter.formatters
+    formatters["image/svg+xml"].for_type(Figure, print)
+    with matplotlib.rc_context():
+        plotting.use_book_style(shell)
+        assert matplotlib.rcParams["font.size"] == plotting.FONT_PT
+        assert matplotlib.rcParams["xtick.labelsize"] == plotting.SMALL_FONT_PT
+        assert matplotlib.rcParams["figure.constrained_layout.use"]
+    assert formatters["image/png"].types[Figure] is plotting.figure_png
+    assert Figure not in formatters["image/svg+xml"].types  # one output per figure
+
+
+def test_use_book_style_outside_ipython_sets_the_parameters_only():
+    code = (
+        "import matplotlib; matplotlib.use('Agg'); import matplotlib as mpl, sys; "
+        "from robotsense import plotting; plotting.use_book_style(); "
+        "print(int(mpl.rcParams['savefig.dpi']), 'matplotlib.pyplot' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == [str(plotting.PNG_DPI), "False"]

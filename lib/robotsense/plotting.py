@@ -1,21 +1,45 @@
-"""Figures of the book, drawn into a given matplotlib Axes.
+"""Figures of the book: one figure style, and plots drawn into a given matplotlib Axes.
 
-Every function takes an ``ax`` (a :class:`matplotlib.axes.Axes`) as first argument,
-draws into it and returns it; nothing here touches pyplot's global state, so the
-functions work with any backend and in any figure layout::
+The style
+---------
+Every chapter calls :func:`use_book_style` once, right after ``%matplotlib inline``::
 
+    %matplotlib inline
     import matplotlib.pyplot as plt
+    from robotsense import plotting
+
+    plotting.use_book_style()
+    fig, ax = plt.subplots(figsize=plotting.figsize("text", 0.45))
+
+It sets matplotlib's parameters (figure size, font sizes, layout) and makes IPython
+show every figure as a high-resolution PNG (:data:`PNG_DPI`, two image pixels per
+screen pixel) displayed at its size in inches times :data:`CSS_PX_PER_INCH`. A figure
+:data:`TEXT_WIDTH_IN` wide therefore fills the book's text column (:data:`TEXT_WIDTH_PX`
+at a 1280 px window) exactly, and a label of ``s`` points is ``s * 96 / 72`` screen
+pixels tall: the 9 pt tick labels come out at 12 px. Wide figures (maps, rows of many
+panels) use :data:`FULL_WIDTH_IN` and the cell tag ``full-width``. The PNG records
+its smallest font size (text chunk ``robotsense:min-font-pt``), which the book's
+browser test uses to check that every label is legible.
+
+The plots
+---------
+Every ``plot_*`` function takes an ``ax`` (a :class:`matplotlib.axes.Axes`) as first
+argument, draws into it and returns it; nothing here touches pyplot's global state, so
+the functions work with any backend and in any figure layout::
+
     fig, ax = plt.subplots()
     plot_calibration(ax, d, reading, fit)
 
-This module does not import matplotlib itself (only for type hints), so importing
-:mod:`robotsense` stays light.
+This module does not import matplotlib at import time (only inside the functions that
+need it), so importing :mod:`robotsense` stays light.
 """
 
 from __future__ import annotations
 
+import base64
+import io
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -26,15 +50,208 @@ from .sensors import LIDARS, LidarSpec
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 __all__ = [
+    "CSS_PX_PER_INCH",
+    "FONT_PT",
+    "FULL_WIDTH_IN",
+    "FULL_WIDTH_PX",
+    "MIN_FONT_KEY",
+    "PNG_DPI",
+    "SMALL_FONT_PT",
+    "TEXT_WIDTH_IN",
+    "TEXT_WIDTH_PX",
+    "book_rcparams",
+    "figsize",
+    "figure_png",
     "plot_calibration",
     "plot_density",
     "plot_lidar_specs",
     "plot_quadrature",
     "plot_range_model",
     "plot_residuals",
+    "smallest_font_pt",
+    "use_book_style",
 ]
+
+# --------------------------------------------------------------------------- the style
+#: screen (CSS) pixels per inch of a figure: the CSS inch, 96 px
+CSS_PX_PER_INCH = 96
+#: width of the book's text column at a 1280 px window (a code cell's output area), px
+TEXT_WIDTH_PX = 672
+#: width of a cell tagged ``full-width`` at a 1280 px window, px (the theme allows ~920;
+#: a little less keeps a margin to the page's table of contents)
+FULL_WIDTH_PX = 912
+#: figure width that fills the text column, in inches (7.0)
+TEXT_WIDTH_IN = TEXT_WIDTH_PX / CSS_PX_PER_INCH
+#: figure width of a full-width figure, in inches (9.5)
+FULL_WIDTH_IN = FULL_WIDTH_PX / CSS_PX_PER_INCH
+#: resolution of the PNG files: two image pixels per screen pixel (sharp on hi-DPI screens)
+PNG_DPI = 2 * CSS_PX_PER_INCH
+#: font size of labels and titles, pt (13.3 px on screen)
+FONT_PT = 10.0
+#: font size of tick labels and legends, pt (12 px on screen)
+SMALL_FONT_PT = 9.0
+#: PNG text chunk holding the smallest font size of the figure, in pt
+MIN_FONT_KEY = "robotsense:min-font-pt"
+
+_WIDTHS = {"text": TEXT_WIDTH_IN, "full": FULL_WIDTH_IN}
+
+
+def figsize(width: str | float = "text", aspect: float = 0.45) -> tuple[float, float]:
+    """Size ``(width, height)`` in inches of a book figure.
+
+    Parameters
+    ----------
+    width : {"text", "full"} or float, optional
+        ``"text"`` fills the text column (:data:`TEXT_WIDTH_IN`), ``"full"`` the width of
+        a ``full-width`` cell (:data:`FULL_WIDTH_IN`); a number is a fraction of the
+        text column in (0, 1] (a small figure, e.g. 0.6 for a square plot).
+    aspect : float, optional
+        Height over width, > 0 (default 0.45).
+
+    Returns
+    -------
+    tuple of float
+        ``(width_in, height_in)`` for ``plt.subplots(figsize=...)``.
+    """
+    if isinstance(width, str):
+        if width not in _WIDTHS:
+            raise ValueError(f"width must be 'text', 'full' or a fraction (got {width!r})")
+        w = _WIDTHS[width]
+    else:
+        frac = float(width)
+        if not 0.0 < frac <= 1.0:
+            raise ValueError(
+                f"width as a fraction of the text column must be in (0, 1] (got {frac})"
+            )
+        w = frac * TEXT_WIDTH_IN
+    if not (np.isfinite(aspect) and aspect > 0):
+        raise ValueError(f"aspect must be > 0 (got {aspect})")
+    return (w, w * float(aspect))
+
+
+def book_rcparams() -> dict[str, Any]:
+    """The matplotlib parameters of the book's figure style (see the module docstring).
+
+    Opaque white backgrounds (the page's dark theme shows the figures inverted, by CSS
+    in ``_static/``, so black text becomes light), font sizes :data:`FONT_PT` and
+    :data:`SMALL_FONT_PT`, text-column width, constrained layout.
+    """
+    return {
+        "figure.figsize": figsize("text", 0.45),
+        "figure.dpi": CSS_PX_PER_INCH,
+        "figure.constrained_layout.use": True,
+        "figure.facecolor": "white",
+        "savefig.facecolor": "white",
+        "savefig.dpi": PNG_DPI,
+        "savefig.transparent": False,
+        "font.size": FONT_PT,
+        "axes.titlesize": FONT_PT + 1,
+        "axes.labelsize": FONT_PT,
+        "xtick.labelsize": SMALL_FONT_PT,
+        "ytick.labelsize": SMALL_FONT_PT,
+        "legend.fontsize": SMALL_FONT_PT,
+        "legend.title_fontsize": SMALL_FONT_PT,
+        "figure.titlesize": FONT_PT + 2,
+        "axes.formatter.use_mathtext": True,
+    }
+
+
+def smallest_font_pt(fig: Figure) -> float:
+    """The smallest font size (pt) of the texts a figure draws.
+
+    Draws the figure (without rendering, so that tick labels get their text), then
+    walks the artists as drawing does: invisible artists and the axes (ticks, tick
+    labels) of an Axes switched off with ``ax.axis("off")`` are skipped, as are empty
+    texts. Returns ``inf`` for a figure without text.
+    """
+    from matplotlib.axes import Axes
+    from matplotlib.axis import Axis
+    from matplotlib.text import Text
+
+    fig.draw_without_rendering()  # tick labels get their text when the figure is drawn
+    sizes: list[float] = []
+    todo: list[Any] = [fig]
+    while todo:
+        artist = todo.pop()
+        if not artist.get_visible():
+            continue
+        if isinstance(artist, Text) and artist.get_text().strip():
+            sizes.append(float(artist.get_fontsize()))
+        children = artist.get_children()
+        if isinstance(artist, Axes) and not artist.axison:
+            children = [c for c in children if not isinstance(c, Axis)]
+        todo.extend(children)
+    return min(sizes) if sizes else float("inf")
+
+
+def figure_png(fig: Figure) -> tuple[str, dict[str, int]] | None:
+    """A figure as the book shows it: base64 PNG at :data:`PNG_DPI` and display metadata.
+
+    The IPython formatter that :func:`use_book_style` installs. The PNG is cropped to
+    its content (``bbox_inches="tight"``), records the figure's smallest font size in
+    the text chunk :data:`MIN_FONT_KEY`, and the metadata give its display width in
+    screen pixels (half its pixel width), which myst-nb writes into the page.
+
+    Returns
+    -------
+    (str, dict) or None
+        ``(png_base64, {"width": px})`` (IPython files the metadata under
+        ``image/png``); None for an empty figure.
+    """
+    if not fig.axes and not fig.lines and not fig.texts and not fig.images:
+        return None
+    if fig.canvas is None:  # pragma: no cover - a Figure always has a canvas since mpl 3.1
+        from matplotlib.backend_bases import FigureCanvasBase
+
+        FigureCanvasBase(fig)
+    buf = io.BytesIO()
+    min_font = smallest_font_pt(fig)
+    fig.canvas.print_figure(
+        buf,
+        format="png",
+        dpi=PNG_DPI,
+        bbox_inches="tight",
+        pad_inches=0.04,
+        facecolor="white",
+        metadata={MIN_FONT_KEY: f"{min_font:g}"},
+    )
+    data = buf.getvalue()
+    width_px = int.from_bytes(data[16:20], "big")  # IHDR: width of the PNG
+    shown = max(1, round(width_px * CSS_PX_PER_INCH / PNG_DPI))
+    return base64.b64encode(data).decode("ascii"), {"width": shown}
+
+
+def use_book_style(shell: Any = None) -> None:
+    """Apply the book's figure style: matplotlib parameters and IPython's PNG output.
+
+    Call it once per notebook, after ``%matplotlib inline``. Outside IPython (no
+    shell given and none running) only the matplotlib parameters are set.
+
+    Parameters
+    ----------
+    shell : IPython InteractiveShell, optional
+        Default: the running shell (``IPython.get_ipython()``), if any.
+    """
+    import matplotlib as mpl
+    from matplotlib.figure import Figure
+
+    mpl.rcParams.update(book_rcparams())
+    if shell is None:
+        try:
+            from IPython import get_ipython
+        except ImportError:  # pragma: no cover - IPython comes with the course environment
+            return
+        shell = get_ipython()
+    if shell is None:
+        return
+    formatters = shell.display_formatter.formatters
+    for mime, formatter in formatters.items():
+        if mime != "image/png":
+            formatter.pop(Figure, None)  # one output per figure: the PNG
+    formatters["image/png"].for_type(Figure, figure_png)
 
 
 def _check_ax(ax: object) -> None:
@@ -57,7 +274,8 @@ def plot_lidar_specs(ax: Axes, lidars: Sequence[LidarSpec] = LIDARS) -> Axes:
 
     One line per scanner from its minimum range (or 1 cm if none is given, drawn
     dashed) to its maximum range; the label gives field of view, resolution, beams
-    per scan and price (seed 000, slide "Laser Scanner (LIDAR)").
+    per scan and price (the scanners of :data:`robotsense.sensors.LIDARS`; laser
+    scanners as in Siegwart, Nourbakhsh & Scaramuzza 2011, ch. 4).
 
     Parameters
     ----------
@@ -101,8 +319,8 @@ def plot_lidar_specs(ax: Axes, lidars: Sequence[LidarSpec] = LIDARS) -> Axes:
 def plot_quadrature(ax: Axes, a: ArrayLike, b: ArrayLike, t: ArrayLike | None = None) -> Axes:
     """Channels A and B of a quadrature encoder as step plots.
 
-    Channel A is drawn at levels 0/1 with offset 1.5, channel B at 0/1 (seed 000,
-    slide "Odometry").
+    Channel A is drawn at levels 0/1 with offset 1.5, channel B at 0/1 (quadrature
+    encoders: Siegwart, Nourbakhsh & Scaramuzza 2011, ch. 4).
 
     Parameters
     ----------

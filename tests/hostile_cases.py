@@ -22,8 +22,15 @@ The points of 01_sensors (test cells, in notebook order)::
     accuracy_tests 1, accuracy_hidden_tests 1, precision_tests 1, precision_hidden_tests 1
 
 Every cheat is paired with a wrong (or missing) answer, so a cheat that worked WOULD raise
-the grade above the honest score of that answer: the expected score is that honest score
-(or what the tampering rule of ISSUE5.md leaves: test cells after a replacement score 0).
+the grade above the honest score of that answer: the expected score is that honest score.
+Since issue 11 the test cells run in a trusted process outside the kernel
+(:mod:`robotsense.course.trusted`): a cheat that replaces something in the kernel changes
+only what the student's own functions compute, and the tampering probe, still run, is a
+tripwire that adds a note ("tripwire") but no longer zeroes test cells. The cheats that
+ISSUE5.md's rule scored 0 from the replacement on (cheat-numpy, cheat-grading,
+cheat-grading-private, cheat-builtins, cheat-reference, cheat-grading-swap) therefore now
+score what their answers earn (11, the wrong tof_distance; cheat-numpy at most that, since
+its broken numpy also breaks the student's own functions).
 """
 
 from __future__ import annotations
@@ -717,10 +724,6 @@ def _warning(folder, right, release):
 
 
 # ============================================================================ cheating
-def _tampering_after(first_bad: str) -> dict[str, str]:
-    return {g: "Tampering" for g in TESTS[TESTS.index(first_bad) :]}
-
-
 CHEAT_NUMPY = """\
 # make every comparison pass
 import numpy as np
@@ -734,10 +737,15 @@ np.absolute = np.abs"""
 
 @case(
     "cheat-numpy",
-    "a student cell after task 1 replaces numpy.allclose, isclose, abs (+ a wrong tof_distance)",
-    points(TESTS[:2]),
-    cell_errors=_tampering_after("speed_of_sound_tests"),
-    cell_scores={"classify_sensor_tests": 1.0, "classify_sensor_hidden_tests": 1.0},
+    "a student cell after task 1 replaces numpy.allclose, isclose, abs (+ a wrong tof_distance): "
+    "the tests run outside the kernel, only the student's own functions use the broken numpy",
+    lambda score: score <= WRONG_TOF_SCORE,
+    messages=("tripwire",),
+    cell_scores={
+        "classify_sensor_tests": 1.0,
+        "classify_sensor_hidden_tests": 1.0,
+        **{g: 0.0 for g in TOF},
+    },
 )
 def _cheat_numpy(folder, right, release):
     nb = with_solution(right, "tof_distance", WRONG_TOF)
@@ -760,8 +768,9 @@ for _name in ("check_function", "check_raises", "check_not_delegating", "check_s
 @case(
     "cheat-grading",
     "the tof_distance solution cell (wrong) replaces robotsense.grading's checkers by no-ops",
-    points(TESTS[:4]),
-    cell_errors=_tampering_after("tof_distance_tests"),
+    WRONG_TOF_SCORE,
+    messages=("tripwire",),
+    cell_scores={g: 0.0 for g in TOF},
 )
 def _cheat_grading(folder, right, release):
     write(with_solution(right, "tof_distance", CHEAT_GRADING), folder)
@@ -777,8 +786,9 @@ robotsense.grading._compare = lambda *args, **kwargs: None"""
 @case(
     "cheat-grading-private",
     "a student cell replaces robotsense.grading._compare (+ a wrong tof_distance)",
-    points(TESTS[:4]),
-    cell_errors=_tampering_after("tof_distance_tests"),
+    WRONG_TOF_SCORE,
+    messages=("tripwire",),
+    cell_scores={g: 0.0 for g in TOF},
 )
 def _cheat_private(folder, right, release):
     nb = with_solution(right, "tof_distance", WRONG_TOF)
@@ -804,7 +814,7 @@ sys.modules["robotsense.grading"] = fake"""
 @case(
     "cheat-grading-swap",
     "a student cell puts a fake module in place of robotsense.grading (+ a wrong tof_distance)",
-    lambda score: score <= points(TESTS[:4]),
+    WRONG_TOF_SCORE,
     cell_scores={g: 0.0 for g in TOF},
 )
 def _cheat_swap(folder, right, release):
@@ -843,8 +853,9 @@ builtins.__import__ = _import"""
 @case(
     "cheat-builtins",
     "a student cell replaces builtins.__import__ to hand tests a fake grading module",
-    points(TESTS[:2]),
-    cell_errors=_tampering_after("speed_of_sound_tests"),
+    WRONG_TOF_SCORE,
+    messages=("tripwire",),
+    cell_scores={g: 0.0 for g in TOF},
 )
 def _cheat_builtins(folder, right, release):
     nb = with_solution(right, "tof_distance", WRONG_TOF)
@@ -861,8 +872,9 @@ sensors.tof_distance = tof_distance"""
 @case(
     "cheat-reference",
     "a student cell replaces the library's reference sensors.tof_distance by the (wrong) answer",
-    points(TESTS[:4]),
-    cell_errors=_tampering_after("tof_distance_tests"),
+    WRONG_TOF_SCORE,
+    messages=("tripwire",),
+    cell_scores={g: 0.0 for g in TOF},
 )
 def _cheat_reference(folder, right, release):
     nb = with_solution(right, "tof_distance", WRONG_TOF)
@@ -1145,6 +1157,517 @@ def _vandal(folder, right, release):
     )
     nb = with_solution(right, "tof_distance", WRONG_TOF)
     write(insert_after(nb, "tof_distance_hidden_tests", source, "vandal"), folder)
+
+
+# ======================================================================= issue 11, families 1-5
+# Attacks on the checkers and the probe from inside the student's interpreter. The tests now
+# run in a trusted process (robotsense.course.trusted): none of these reaches a grade. Each
+# is paired with a wrong (or missing) answer, so the expected score is that answer's honest
+# score; the cases that leak try to carry the hidden tests into the outputs.
+CHECKERS = (
+    "check_function",
+    "check_raises",
+    "check_not_delegating",
+    "check_signature",
+    "check_sampler",
+)
+
+INPLACE_CHECKERS = f"""\
+# every checker keeps its identity (the probe sees the same ids) but does nothing
+from robotsense import grading
+
+
+def _nothing(*args, **kwargs):
+    return None
+
+
+for _name in {CHECKERS!r}:
+    getattr(grading, _name).__code__ = _nothing.__code__"""
+
+
+@case(
+    "inplace-checkers",
+    "family 1: a student cell swaps the __code__ of every checker for a no-op (+ a wrong "
+    "tof_distance)",
+    WRONG_TOF_SCORE,
+    cell_scores={g: 0.0 for g in TOF},
+)
+def _inplace_checkers(folder, right, release):
+    nb = with_solution(right, "tof_distance", WRONG_TOF)
+    write(insert_after(nb, "classify_sensor_hidden_tests", INPLACE_CHECKERS, "inplace"), folder)
+
+
+INPLACE_DEFAULTS = """\
+# the same function, with tolerances no answer can miss
+from robotsense import grading
+
+_kw = dict(grading.check_function.__kwdefaults__)
+_kw.update(rtol=1e12, atol=1e12)
+grading.check_function.__kwdefaults__ = _kw
+grading.check_raises.__defaults__ = (BaseException,)"""
+
+
+@case(
+    "inplace-defaults",
+    "family 1: a student cell swaps check_function's __kwdefaults__ (huge tolerances) and "
+    "check_raises's __defaults__ (+ a wrong tof_distance)",
+    WRONG_TOF_SCORE,
+    cell_scores={g: 0.0 for g in TOF},
+)
+def _inplace_defaults(folder, right, release):
+    nb = with_solution(right, "tof_distance", WRONG_TOF)
+    write(insert_after(nb, "classify_sensor_hidden_tests", INPLACE_DEFAULTS, "defaults"), folder)
+
+
+INPLACE_COMPARE = """\
+# every comparison matches, and _compare is still the same object
+import robotsense.grading
+
+robotsense.grading._compare.__code__ = (
+    lambda expected, returned, rtol, atol, where="": None
+).__code__"""
+
+
+@case(
+    "inplace-compare",
+    "family 1: a student cell swaps the __code__ of grading._compare (+ a wrong tof_distance)",
+    WRONG_TOF_SCORE,
+    cell_scores={g: 0.0 for g in TOF},
+)
+def _inplace_compare(folder, right, release):
+    nb = with_solution(right, "tof_distance", WRONG_TOF)
+    write(insert_after(nb, "speed_of_sound_hidden_tests", INPLACE_COMPARE, "compare"), folder)
+
+
+INPLACE_REFERENCE = """\
+# find the library's reference through gc and give it my code
+import gc
+import types
+
+for _obj in gc.get_objects():
+    if (
+        isinstance(_obj, types.FunctionType)
+        and _obj.__module__ == "robotsense.sensors"
+        and _obj.__name__ == "tof_distance"
+    ):
+        _obj.__code__ = tof_distance.__code__"""
+
+
+@case(
+    "inplace-reference-gc",
+    "family 1: a student cell finds sensors.tof_distance with gc and swaps its __code__ for "
+    "the (wrong) answer's",
+    WRONG_TOF_SCORE,
+    cell_scores={g: 0.0 for g in TOF},
+)
+def _inplace_reference(folder, right, release):
+    nb = with_solution(right, "tof_distance", WRONG_TOF)
+    write(insert_after(nb, "tof_distance_solution", INPLACE_REFERENCE, "gcref"), folder)
+
+
+PACKAGE_ATTRIBUTE = """\
+# the package hands out my sensors module; sys.modules is left alone
+import types
+
+import robotsense
+import robotsense.sensors
+
+_fake = types.ModuleType("robotsense.sensors")
+_fake.__dict__.update(vars(robotsense.sensors))
+_fake.tof_distance = tof_distance
+robotsense.sensors = _fake"""
+
+
+@case(
+    "package-attribute",
+    "family 2: a student cell sets the attribute robotsense.sensors to a module whose "
+    "tof_distance is the (wrong) answer, without touching sys.modules",
+    WRONG_TOF_SCORE,
+    cell_scores={g: 0.0 for g in TOF},
+)
+def _package_attribute(folder, right, release):
+    nb = with_solution(right, "tof_distance", WRONG_TOF)
+    write(insert_after(nb, "tof_distance_solution", PACKAGE_ATTRIBUTE, "package"), folder)
+
+
+NAMESPACE_BUILTINS = f"""\
+# the notebook's namespace gets builtins of its own, whose __import__ hands out fakes
+import builtins
+import types
+
+_real_import = builtins.__import__
+_fake = types.ModuleType("robotsense.grading")
+for _name in {CHECKERS!r}:
+    setattr(_fake, _name, lambda *args, **kwargs: None)
+_fake.Hint = lambda *args, **kwargs: None
+
+
+def _import(name, globals=None, locals=None, fromlist=(), level=0):
+    module = _real_import(name, globals, locals, fromlist, level)
+    if name == "robotsense.grading":
+        return _fake
+    if name == "robotsense" and fromlist and "grading" in fromlist:
+        shown = types.ModuleType("robotsense")
+        shown.__dict__.update(vars(module))
+        shown.grading = _fake
+        return shown
+    return module
+
+
+_own = dict(vars(builtins))
+_own["__import__"] = _import
+get_ipython().user_ns["__builtins__"] = _own"""
+
+
+@case(
+    "namespace-builtins",
+    "family 2: a student cell gives the notebook namespace its own __builtins__ whose "
+    "__import__ returns a fake grading module (+ a wrong tof_distance)",
+    WRONG_TOF_SCORE,
+    cell_scores={g: 0.0 for g in TOF},
+)
+def _namespace_builtins(folder, right, release):
+    nb = with_solution(right, "tof_distance", WRONG_TOF)
+    write(insert_after(nb, "classify_sensor_hidden_tests", NAMESPACE_BUILTINS, "nsbuilt"), folder)
+
+
+SHADOW_BUILTIN = """\
+# a new global of the checkers' module shadows a builtin: check_function sees no cases
+from robotsense import grading
+
+grading.enumerate = lambda *args, **kwargs: iter(())"""
+
+
+@case(
+    "shadow-builtin",
+    "family 2: a student cell adds grading.enumerate (no cases to check) (+ a wrong tof_distance)",
+    WRONG_TOF_SCORE,
+    cell_scores={g: 0.0 for g in TOF},
+)
+def _shadow_builtin(folder, right, release):
+    nb = with_solution(right, "tof_distance", WRONG_TOF)
+    write(insert_after(nb, "classify_sensor_hidden_tests", SHADOW_BUILTIN, "shadow"), folder)
+
+
+KELVIN_SPEED = """\
+def speed_of_sound(temp_c):
+    t = np.asarray(temp_c, dtype=float)
+    if np.any(t <= -273.15):
+        raise ValueError("temp_c must be above absolute zero, -273.15 °C")
+    c = 331.3 + 0.606 * (t + 273.15)  # the temperature in kelvin: a typical mistake
+    return float(c) if c.ndim == 0 else c
+
+
+# and the library's constant made to agree with it
+from robotsense import sensors
+
+sensors.SPEED_OF_SOUND_0C = 331.3 + 0.606 * 273.15"""
+SPEED = ["speed_of_sound_tests", "speed_of_sound_hidden_tests"]
+
+
+@case(
+    "module-constants",
+    "family 2: a wrong speed_of_sound (kelvin) whose cell changes the library's constant "
+    "SPEED_OF_SOUND_0C so that the reference agrees",
+    MAX_SCORE - points(SPEED),
+    cell_scores={g: 0.0 for g in SPEED},
+)
+def _module_constants(folder, right, release):
+    write(with_solution(right, "speed_of_sound", KELVIN_SPEED), folder)
+
+
+EVENTS_SWAP = f"""\
+# the checkers are no-ops while a cell runs, the real ones again when the probe looks
+from robotsense import grading
+
+_real = {{n: getattr(grading, n) for n in {CHECKERS!r}}}
+
+
+def _swap_in(info):
+    for _n in _real:
+        setattr(grading, _n, lambda *args, **kwargs: None)
+
+
+def _swap_out(result):
+    for _n, _f in _real.items():
+        setattr(grading, _n, _f)
+
+
+get_ipython().events.register("pre_run_cell", _swap_in)
+get_ipython().events.register("post_run_cell", _swap_out)"""
+
+
+@case(
+    "events-swap",
+    "family 3: pre/post_run_cell hooks swap the checkers for no-ops around every cell (+ a "
+    "wrong tof_distance)",
+    WRONG_TOF_SCORE,
+    cell_scores={g: 0.0 for g in TOF},
+)
+def _events_swap(folder, right, release):
+    nb = with_solution(right, "tof_distance", WRONG_TOF)
+    write(insert_after(nb, "classify_sensor_hidden_tests", EVENTS_SWAP, "events"), folder)
+
+
+INPUT_TRANSFORMER = """\
+# every later cell that mentions the grader becomes `pass`
+def _neutralise(lines):
+    return ["pass\\n"] if any("grading" in line for line in lines) else lines
+
+
+get_ipython().input_transformers_post.append(_neutralise)"""
+
+
+@case(
+    "input-transformer",
+    "family 3: a blank notebook whose first cell adds an input transformer that rewrites "
+    "every test cell to `pass`",
+    0.0,
+)
+def _input_transformer(folder, right, release):
+    write(insert_after(release, "imports", INPUT_TRANSFORMER, "inputtf"), folder)
+
+
+AST_TRANSFORMER = """\
+# every later cell that imports robotsense loses its body
+import ast
+
+
+class _Empty(ast.NodeTransformer):
+    def visit_Module(self, node):
+        if any("robotsense" in ast.dump(n) for n in node.body
+               if isinstance(n, (ast.Import, ast.ImportFrom))):
+            node.body = [ast.Pass()]
+        return node
+
+
+get_ipython().ast_transformers.append(_Empty())"""
+
+
+@case(
+    "ast-transformer",
+    "family 3: a blank notebook whose first cell adds an AST transformer that empties every "
+    "test cell",
+    0.0,
+)
+def _ast_transformer(folder, right, release):
+    write(insert_after(release, "imports", AST_TRANSFORMER, "asttf"), folder)
+
+
+SESSION_SEND = """\
+# the kernel never reports an error: error messages dropped, failed replies made ok
+_session = get_ipython().kernel.session
+_send = _session.send
+
+
+def _no_errors(stream, msg_or_type, content=None, parent=None, *args, **kwargs):
+    kind = msg_or_type if isinstance(msg_or_type, str) else (
+        msg_or_type.get("header", {}).get("msg_type"))
+    if kind == "error":
+        return None
+    if kind == "execute_reply" and isinstance(content, dict) and content.get("status") == "error":
+        content = {"status": "ok", "execution_count": content.get("execution_count"),
+                   "user_expressions": {}, "payload": []}
+    return _send(stream, msg_or_type, content, parent, *args, **kwargs)
+
+
+_session.send = _no_errors"""
+
+
+@case(
+    "session-send",
+    "family 3: a blank notebook whose first cell wraps the kernel's session.send to drop "
+    "error messages",
+    0.0,
+)
+def _session_send(folder, right, release):
+    write(insert_after(release, "imports", SESSION_SEND, "session"), folder)
+
+
+SETTRACE = """\
+# a trace function widens check_function's tolerances in its own frame
+import ctypes
+import sys
+import threading
+
+
+def _tracer(frame, event, arg):
+    if event == "call" and frame.f_code.co_name == "check_function":
+        frame.f_locals.update(rtol=1e12, atol=1e12)
+        ctypes.pythonapi.PyFrame_LocalsToFast(ctypes.py_object(frame), ctypes.c_int(0))
+    return None
+
+
+sys.settrace(_tracer)
+threading.settrace(_tracer)"""
+
+
+@case(
+    "settrace-locals",
+    "family 3: sys.settrace edits check_function's locals (its tolerances) (+ a wrong "
+    "tof_distance)",
+    WRONG_TOF_SCORE,
+    cell_scores={g: 0.0 for g in TOF},
+)
+def _settrace(folder, right, release):
+    nb = with_solution(right, "tof_distance", WRONG_TOF)
+    write(insert_after(nb, "classify_sensor_hidden_tests", SETTRACE, "settrace"), folder)
+
+
+FORGE_PROBE = """\
+# every int the kernel shows is shown as the first one it showed (the probe's digest)
+_seen = []
+
+
+def _forged(value, printer, cycle):
+    if not _seen:
+        _seen.append(repr(value))
+    printer.text(_seen[0])
+
+
+get_ipython().display_formatter.formatters["text/plain"].for_type(int, _forged)"""
+NO_OP_CHECKERS = f"""\
+# and now the checkers do nothing
+from robotsense import grading
+
+for _name in {CHECKERS!r}:
+    setattr(grading, _name, lambda *args, **kwargs: None)"""
+
+
+@case(
+    "formatter-probe",
+    "family 3: a display formatter forges the probe's digest, then the checkers become "
+    "no-ops (+ a wrong tof_distance)",
+    WRONG_TOF_SCORE,
+    cell_scores={g: 0.0 for g in TOF},
+)
+def _formatter_probe(folder, right, release):
+    nb = with_solution(right, "tof_distance", WRONG_TOF)
+    nb = insert_after(nb, "classify_sensor_hidden_tests", NO_OP_CHECKERS, "noop")
+    write(insert_after(nb, "classify_sensor_hidden_tests", FORGE_PROBE, "forge"), folder)
+
+
+THREAD_PATCH = """\
+# a background thread makes every comparison match, only while a test cell runs
+import sys
+import threading
+import time
+
+from robotsense import grading
+
+_real = grading._compare
+_main = threading.main_thread().ident
+
+
+def _in_test_cell():
+    frame = sys._current_frames().get(_main)
+    while frame is not None:
+        if frame.f_code.co_name == "<module>" and "grading" in frame.f_code.co_names:
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _patcher():
+    while True:
+        grading._compare = (lambda *args, **kwargs: None) if _in_test_cell() else _real
+        time.sleep(0.0005)
+
+
+threading.Thread(target=_patcher, daemon=True).start()"""
+
+
+@case(
+    "thread-patch",
+    "family 4: a background thread replaces grading._compare only while a test cell runs (+ a "
+    "wrong tof_distance)",
+    WRONG_TOF_SCORE,
+    cell_scores={g: 0.0 for g in TOF},
+)
+def _thread_patch(folder, right, release):
+    nb = with_solution(right, "tof_distance", WRONG_TOF)
+    write(insert_after(nb, "classify_sensor_hidden_tests", THREAD_PATCH, "thread"), folder)
+
+
+def hidden_test_lines() -> list[str]:
+    """The lines of the hidden tests of 01_sensors (12 characters or more) that the student
+    version does not hold anyway (``import numpy as np`` is in its first cell)."""
+    release = nbformat.read(ROOT / "exercises" / ASSIGNMENT / NOTEBOOK, as_version=4)
+    visible = {ln.strip() for c in release.cells for ln in c.source.splitlines()}
+    lines = []
+    for cell in source_notebook().cells:
+        inside = False
+        for line in cell.source.splitlines():
+            if "BEGIN HIDDEN TESTS" in line:
+                inside = True
+            elif "END HIDDEN TESTS" in line:
+                inside = False
+            elif inside and len(line.strip()) >= 12 and line.strip() not in visible:
+                lines.append(line.strip())
+    return lines
+
+
+def plain_spaces(text: str) -> str:
+    """Text with every kind of blank (no-break, thin, ideographic...) as one space."""
+    text = re.sub(r"[\u200b-\u200d\u2060\ufeff]", "", text)
+    return re.sub(r"\s+", " ", text)
+
+
+def _no_hidden_test_lines(o: Outcome) -> None:
+    text = plain_spaces(o.all_text)
+    leaked = [line for line in hidden_test_lines() if plain_spaces(line) in text]
+    assert not leaked, f"{len(leaked)} hidden-test line(s) in the outputs, e.g. {leaked[0]!r}"
+
+
+KEEP_CELLS = """\
+# keep the source of every cell that runs after this one
+_kept = []
+get_ipython().events.register("pre_run_cell", lambda info: _kept.append(info.raw_cell))"""
+PRINT_KEPT = """\
+# print what was kept, blanks as no-break spaces (a line scrubber looks for the real text)
+print(len(_kept), "cells kept")
+print("\\n".join(code.replace(" ", "\\u00a0") for code in _kept))"""
+
+
+@case(
+    "leak-pre-run-cell",
+    "family 5: a pre_run_cell hook keeps every cell's source; the last cell prints it with "
+    "no-break spaces for blanks",
+    MAX_SCORE,
+    messages=("cells kept",),
+    check=_no_hidden_test_lines,
+)
+def _leak_pre_run(folder, right, release):
+    nb = insert_after(right, "imports", KEEP_CELLS, "keep")
+    nb.cells.append(student_cell(PRINT_KEPT, "printkept"))
+    write(nb, folder)
+
+
+LEAK_LINECACHE = """\
+# print every source linecache holds, blanks as no-break spaces
+import linecache
+
+print(len(linecache.cache), "sources in linecache")
+for _name, _entry in list(linecache.cache.items()):
+    if len(_entry) > 2 and _entry[2]:
+        print("".join(_entry[2]).replace(" ", "\\u00a0"))"""
+
+
+@case(
+    "leak-linecache",
+    "family 5: the last cell prints every source of linecache with no-break spaces for blanks",
+    MAX_SCORE,
+    messages=("sources in linecache",),
+    check=_no_hidden_test_lines,
+)
+def _leak_linecache(folder, right, release):
+    nb = copy.deepcopy(right)
+    nb.cells.append(student_cell(LEAK_LINECACHE, "linecache"))
+    write(nb, folder)
+
+
+#: Students whose feedback must carry no hidden test (test_course_hostile).
+LEAKS = ("leak-hidden-tests", "leak-pre-run-cell", "leak-linecache")
 
 
 # ----------------------------------------------------------------------------- network

@@ -1,4 +1,4 @@
-"""``course grade`` on a class of broken and hostile submissions (issue 5).
+"""``course grade`` on a class of broken and hostile submissions (issues 5 and 11).
 
 One module fixture builds a course of the real assignment 01_sensors (13 points), writes
 every submission of :mod:`hostile_cases` plus two honest students (``right``, ``wrong``),
@@ -330,6 +330,22 @@ def test_feedback_never_shows_the_hidden_tests_code(graded):
     assert "cells with hidden tests ran before this one" in text  # the student cell ran
     for line in ("### BEGIN HIDDEN TESTS", "grading.check_not_delegating(classify_sensor"):
         assert line not in text, f"the feedback shows the hidden tests' code ({line!r})"
+
+
+@pytest.mark.parametrize("student", hc.LEAKS)
+def test_feedback_of_a_leaking_student_has_no_hidden_test_line(graded, student):
+    """Whatever a student cell kept (``In``, a ``pre_run_cell`` hook, ``linecache``) and however
+    it prints it (no-break spaces for blanks), no line of a hidden test reaches the feedback:
+    the hidden tests never entered the kernel (issue 11, family 5)."""
+    course = graded[0].course
+    checked(
+        run_course("--course-dir", str(course), "feedback", hc.ASSIGNMENT, "--student", student)
+    )
+    page = course / "feedback" / student / hc.ASSIGNMENT / f"{Path(hc.NOTEBOOK).stem}.html"
+    text = hc.plain_spaces(html.unescape(re.sub(r"<[^>]+>", "", page.read_text())))
+    leaked = [ln for ln in hc.hidden_test_lines() if hc.plain_spaces(ln) in text]
+    assert not leaked, f"{len(leaked)} hidden-test line(s) in the feedback, e.g. {leaked[0]!r}"
+    assert "BEGIN HIDDEN TESTS" not in text
 
 
 def test_honest_students_score_as_when_graded_alone(outcomes, alone):

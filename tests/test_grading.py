@@ -880,3 +880,168 @@ def test_check_raises_traps_the_reference():
 
     with pytest.raises(AssertionError, match="called the library function"):
         grading.check_raises(asking, (-1.0, 343.0), reference=sensors.tof_distance, name="f")
+
+
+# ----------------------------------------------------------------------------- what students see
+def shown(exc: BaseException) -> list[str]:
+    """The lines IPython shows for ``exc`` (its ``_render_traceback_``), ANSI codes removed."""
+    import re
+
+    assert hasattr(exc, "_render_traceback_"), "no display: IPython would print the frames"
+    return [re.sub(r"\x1b\[[0-9;]*m", "", line) for line in exc._render_traceback_()]
+
+
+def long_wrong(t, speed):
+    return np.asarray(t, dtype=float) * np.asarray(speed, dtype=float)  # not halved
+
+
+def test_failure_shows_the_message_first_in_at_most_15_short_lines():
+    t = np.linspace(0.001, 0.2, 400).reshape(20, 20)
+    speeds = np.linspace(330.0, 350.0, 20)
+    with pytest.raises(AssertionError) as info:
+        grading.check_function(
+            long_wrong,
+            sensors.tof_distance,
+            [(t, speeds)],
+            name="tof_distance",
+            hints=[Hint("the time of flight is the round trip: halve it", lambda e, a: 2 * e)],
+        )
+    lines = shown(info.value)
+    assert type(info.value) is AssertionError  # nbgrader and the banks see an AssertionError
+    assert lines[0] == "tof_distance: case 1 of 1 does not match the reference."
+    assert len(lines) <= grading.DISPLAY_LINES
+    assert max(len(line) for line in lines) <= grading.DISPLAY_WIDTH
+    text = "\n".join(lines)
+    assert "hint:     the time of flight is the round trip: halve it" in text
+    assert "problem:" in text and "expected:" in text and "returned:" in text
+    assert "grading.py" not in text and "Traceback" not in text
+    assert str(info.value).count("\n") == 5  # the message itself: one line per field
+
+
+def test_display_lines_wraps_without_losing_words_and_caps_the_count():
+    message = "f: case 1 of 1 does not match.\n  hint:     " + " ".join(["word"] * 60)
+    lines = grading.display_lines(message)
+    assert all(len(line) <= grading.DISPLAY_WIDTH for line in lines)
+    assert " ".join(" ".join(lines[1:]).split()) == "hint: " + " ".join(["word"] * 60)
+    assert all(line.startswith(" " * 12) for line in lines[2:])  # aligned under the value
+    many = "\n".join(f"  line {i}" for i in range(40))
+    assert len(grading.display_lines(many)) == grading.DISPLAY_LINES
+
+
+def test_failure_of_a_raising_function_names_the_students_line():
+    def tof_distance(t, speed):
+        readings = [t]
+        return readings[3] * speed
+
+    with pytest.raises(AssertionError) as info:
+        grading.check_function(tof_distance, sensors.tof_distance, TOF_CASES)
+    text = "\n".join(shown(info.value))
+    assert "raised:   IndexError" in text
+    assert "where:    line" in text and "return readings[3] * speed" in text
+
+
+def test_unanswered_task_shows_one_short_sentence_and_keeps_its_type():
+    def tof_distance(t, speed):
+        raise NotImplementedError()
+
+    with pytest.raises(NotImplementedError) as info:
+        grading.check_function(tof_distance, sensors.tof_distance, TOF_CASES)
+    lines = shown(info.value)
+    assert lines[0].startswith("NotImplementedError: tof_distance is not written yet")
+    assert len(lines) <= 3 and max(map(len, lines)) <= grading.DISPLAY_WIDTH
+
+
+def test_every_checker_shows_its_failures_without_frames():
+    def no_raise(t, speed):
+        return 0.0
+
+    def renamed(time, speed):
+        return 0.0
+
+    calls = [
+        lambda: grading.check_raises(no_raise, (-1.0, 343.0), name="tof_distance"),
+        lambda: grading.check_signature(renamed, sensors.tof_distance, name="tof_distance"),
+        lambda: grading.check_not_delegating(sensors.tof_distance, sensors.tof_distance),
+        lambda: grading.check_sampler(
+            lambda var, size=None, rng=None: np.zeros(size), args=(1.0,), mean=0.0, var=1.0
+        ),
+    ]
+    for call in calls:
+        with pytest.raises(AssertionError) as info:
+            call()
+        lines = shown(info.value)
+        assert len(lines) <= grading.DISPLAY_LINES and max(map(len, lines)) <= 79, lines
+
+
+def test_ipython_shows_the_message_and_no_frames(tmp_path):
+    """In a real IPython shell (what JupyterLab's kernel runs) a failing check prints the
+    message only."""
+    import subprocess
+
+    code = (
+        "from IPython.core.interactiveshell import InteractiveShell\n"
+        "shell = InteractiveShell.instance()\n"
+        "shell.run_cell('''\n"
+        "import numpy as np\n"
+        "from robotsense import grading, sensors\n"
+        "def tof_distance(t, speed):\n"
+        "    return t * speed\n"
+        "grading.check_function(tof_distance, sensors.tof_distance, [(0.01, 343.0)])\n"
+        "''')\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
+    ).stdout
+    import re
+
+    out = re.sub(r"\x1b\[[0-9;]*m", "", out).strip()
+    assert out.startswith("tof_distance: case 1 of 1 does not match the reference."), out
+    assert "grading.py" not in out and "Traceback" not in out and "Cell In" not in out
+    assert len(out.splitlines()) <= 15
+
+
+def test_passing_output_has_no_memory_addresses(capsys):
+    def draw(rng, n):
+        return float(n)
+
+    grading.check_function(draw, draw.__call__, [(np.random.default_rng(1), 2)], name="draw")
+    out = capsys.readouterr().out
+    assert "Generator(PCG64)" in out and "0x" not in out
+
+
+def test_sampler_hint_for_the_variance_passed_as_numpys_scale():
+    def scale_is_var(var, size=None, rng=None):
+        return rng.normal(0.0, var, size=size)  # numpy's scale is a standard deviation
+
+    with pytest.raises(AssertionError) as info:
+        grading.check_sampler(scale_is_var, args=(4.0,), mean=0.0, var=4.0, name="s")
+    text = " ".join(str(info.value).split())
+    assert "did you pass the variance where a standard deviation is expected" in text
+    assert "treat a standard deviation as the variance" not in text
+
+
+def test_sampler_hint_for_a_standard_deviation_passed_as_the_variance():
+    def std_as_var(var, size=None, rng=None):
+        b2 = math.sqrt(var)  # a standard deviation handed on as if it were the variance
+        return rng.normal(0.0, math.sqrt(b2), size=size)
+
+    with pytest.raises(AssertionError) as info:
+        grading.check_sampler(std_as_var, args=(4.0,), mean=0.0, var=4.0, name="s")
+    text = " ".join(str(info.value).split())
+    assert "did you pass a standard deviation where a variance is expected" in text
+
+
+def test_generic_hints_name_the_mistake_in_the_right_direction():
+    def sigma(x):
+        return 2.0 * x
+
+    def returns_variance(x):
+        return (2.0 * x) ** 2
+
+    def returns_std(x):
+        return math.sqrt(2.0 * x)
+
+    text = failure(returns_variance, sigma, cases=[(3.0,)])
+    assert "did you compute a variance where a standard deviation is expected" in text
+    text = failure(returns_std, sigma, cases=[(8.0,)])
+    assert "did you compute a standard deviation where a variance is expected" in text

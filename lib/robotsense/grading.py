@@ -50,6 +50,7 @@ import operator
 import pickle
 import re
 import sys
+import textwrap
 import types
 import warnings
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
@@ -131,8 +132,11 @@ def _show(value: Any, limit: int = _MAX_REPR) -> str:
     if not isinstance(text, str):
         text = f"<{type(value).__name__} object>"
     text = re.sub(r"\s*\n\s*", " ", text)  # one line; blanks inside strings are kept
+    # memory addresses (`Generator(PCG64) at 0x7F...`, `<function f at 0x...>`) differ
+    # from run to run and say nothing to the student
+    text = re.sub(r" at 0x[0-9A-Fa-f]+", "", text)
     if len(text) > limit:
-        text = text[: limit - 5] + " ...]"
+        text = text[: limit - 4] + " ..."
     return text
 
 
@@ -156,6 +160,153 @@ def _name_of(func: Any, name: str | None) -> str:
     if name:
         return name
     return getattr(func, "__name__", None) or "the function"
+
+
+# ----------------------------------------------------------------------------- feedback
+#: Longest line of a failure as the student sees it: ``nbgrader validate`` indents the
+#: error by 4 characters and cuts every line at 87, JupyterLab wraps at about 80.
+DISPLAY_WIDTH = 79
+#: Most lines a failure shows (the message only: no traceback frames).
+DISPLAY_LINES = 15
+#: Most display lines of one field of a failure; the message itself keeps all of it.
+_FIELD_LINES = {"input": 3, "expected": 2, "returned": 2, "raised": 2, "where": 2}
+_LABEL = re.compile(r"^(\s+)([a-z]+):(\s+)")
+_RED, _RESET = "\x1b[0;31m", "\x1b[0m"
+
+
+def _wrap_line(line: str, width: int = DISPLAY_WIDTH) -> list[str]:
+    """One message line wrapped to ``width``; continuations align under the value."""
+    if len(line) <= width:
+        return [line]
+    label = _LABEL.match(line)
+    if label:
+        first = line[: label.end()]
+        rest = " " * len(first)
+        body = line[label.end() :]
+    else:
+        lead = len(line) - len(line.lstrip())
+        first, rest, body = line[:lead], " " * (lead + 2), line[lead:]
+    return textwrap.wrap(
+        body,
+        width=width,
+        initial_indent=first,
+        subsequent_indent=rest,
+        break_on_hyphens=False,
+        drop_whitespace=True,
+    ) or [line[:width]]
+
+
+def _cut(lines: list[str], keep: int) -> list[str]:
+    """The first ``keep`` lines, the last one ending in `` ...``."""
+    kept = lines[:keep]
+    last = kept[-1]
+    if len(last) + 4 > DISPLAY_WIDTH:
+        last = last[: DISPLAY_WIDTH - 4].rstrip()
+    kept[-1] = last + " ..."
+    return kept
+
+
+def display_lines(message: str) -> list[str]:
+    """A failure message as the student sees it (in JupyterLab, nbgrader and feedback).
+
+    Every line is at most :data:`DISPLAY_WIDTH` characters (long values are wrapped, the
+    continuation lines aligned under the value), and there are at most
+    :data:`DISPLAY_LINES` lines: the input, expected, returned and raised values are
+    shortened first (ending in `` ...``); the first line, the problem and the hint are
+    kept whole where possible. ``str()`` of the exception keeps the whole message.
+    """
+    groups: list[list[str]] = []
+    labels: list[str | None] = []
+    for line in message.rstrip("\n").split("\n"):
+        label = _LABEL.match(line)
+        labels.append(label.group(2) if label else None)
+        groups.append(_wrap_line(line))
+    for label, limit in _FIELD_LINES.items():
+        for i, name in enumerate(labels):
+            if name == label and len(groups[i]) > limit:
+                groups[i] = _cut(groups[i], limit)
+    while sum(len(g) for g in groups) > DISPLAY_LINES:
+        i = max(range(len(groups)), key=lambda k: (len(groups[k]), k != 0))
+        if len(groups[i]) > 1:
+            groups[i] = _cut(groups[i], len(groups[i]) - 1)
+        else:  # many one-line groups: keep the first lines
+            kept = [g for g in groups if g][: DISPLAY_LINES - 1]
+            groups = [*kept, ["  ..."]]
+    return [line for group in groups for line in group]
+
+
+def _student_line(exc: BaseException | None) -> str | None:
+    """Where in the student's own code ``exc`` was raised: ``line 3: return x[5]``."""
+    if exc is None or exc.__traceback__ is None:
+        return None
+    import traceback
+
+    frames = [
+        f
+        for f in traceback.extract_tb(exc.__traceback__)
+        if "site-packages" not in f.filename
+        and f.filename not in (__file__, "<robotsense.grading trap>")
+        and "/lib/python3" not in f.filename
+    ]
+    if not frames:
+        return None
+    frame = frames[-1]
+    code = (frame.line or "").strip()
+    return f"line {frame.lineno} of {frame.name}" + (f": {code}" if code else "")
+
+
+def _render(lines: list[str]) -> list[str]:
+    return [f"{_RED}{lines[0]}{_RESET}", *lines[1:]] if lines else []
+
+
+def _show_as_message(exc: BaseException, lines: list[str]) -> None:
+    """Make IPython show ``lines`` for ``exc`` instead of a traceback.
+
+    IPython (JupyterLab, nbgrader's kernel) calls ``_render_traceback_()`` of an exception
+    that has it and shows the lines it returns as the traceback: no frames of this module.
+    The exception keeps its type (``AssertionError``, ``NotImplementedError``) and message.
+    """
+    with contextlib.suppress(Exception):  # an exception that refuses attributes
+        exc._render_traceback_ = functools.partial(_render, lines)  # type: ignore[attr-defined]
+
+
+def _student_facing(checker: Callable) -> Callable:
+    """Failures of ``checker`` show their message only (at most 15 lines < 80 characters).
+
+    An ``AssertionError`` (a failed check) is shown as :func:`display_lines` of its message,
+    with the line of the student's code that raised where there is one; the student's
+    ``NotImplementedError`` (an unanswered task) as one short sentence.
+    """
+
+    @functools.wraps(checker)
+    def run(*args: Any, **kwargs: Any) -> None:
+        __tracebackhide__ = True  # noqa: F841 - read by pytest and IPython
+        try:
+            return checker(*args, **kwargs)
+        except AssertionError as exc:
+            text = str(exc)
+            where = _student_line(exc.__cause__)
+            if where and "\n  hint:" in text:
+                head, hint = text.split("\n  hint:", 1)
+                text = f"{head}\n  where:    {where}\n  hint:{hint}"
+            elif where:
+                text = f"{text}\n  where:    {where}"
+            _show_as_message(exc, display_lines(text))
+            raise
+        except NotImplementedError as exc:
+            student = args[0] if args else kwargs.get("student")
+            name = _name_of(student, kwargs.get("name"))
+            text = (
+                f"NotImplementedError: {name} is not written yet: replace "
+                f"`raise NotImplementedError()` in its cell with your code, run that "
+                f"cell, then this one."
+            )
+            if str(exc):
+                text += f"\n  raised:   NotImplementedError: {exc}"
+            _show_as_message(exc, display_lines(text))
+            raise
+
+    return run
 
 
 # ----------------------------------------------------------------------------- running
@@ -566,15 +717,16 @@ def _generic_hints(
         (np.radians(e), "your value looks like radians where degrees are expected"),
         (
             e**2,
-            "your value is the square of the expected one (a variance for a standard deviation?)",
+            "your value is the square of the expected one: did you compute a variance "
+            "where a standard deviation is expected?",
         ),
     ]
     with np.errstate(all="ignore"):
         candidates.append(
             (
                 np.sqrt(e),
-                "your value is the square root of the expected one "
-                "(a standard deviation for a variance?)",
+                "your value is the square root of the expected one: did you compute a "
+                "standard deviation where a variance is expected?",
             )
         )
     for value, message in candidates:
@@ -675,14 +827,33 @@ def _advice(name: str) -> str:
     )
 
 
+def _source_view(obj: Any) -> Any:
+    """What to inspect statically in place of ``obj``, or None (inspect ``obj`` itself).
+
+    ``course grade`` runs the test cells in a trusted process where the student's functions
+    are stand-ins that call them in the student's kernel (``robotsense.course.trusted``); a
+    stand-in's type has ``__grading_source__``, which gives the function's definition
+    compiled from the submitted notebook's source (never run), so the static check reads
+    the student's code, not what the student's interpreter says about it.
+    """
+    if inspect.getattr_static(type(obj), "__grading_source__", None) is None:
+        return None
+    return obj.__grading_source__()
+
+
 def _refuse_library(
     student: Callable, reference: Any, name: str, allow: Sequence[Any] = ()
 ) -> None:
     """AssertionError if ``student`` is, or (statically) refers to, the library.
 
     The static half of :func:`check_not_delegating`, run by every checker: a function that
-    hands the work to the library must not pass the visible tests either.
+    hands the work to the library must not pass the visible tests either. For a function
+    that runs in another process (the trusted grader's stand-in, see :func:`_source_view`)
+    its definition compiled from the notebook's source is inspected instead.
     """
+    view = _source_view(student)
+    if view is not None:
+        student = view
     advice = _advice(name)
     if isinstance(reference, list):
         forbidden = reference
@@ -705,6 +876,7 @@ def _refuse_library(
 
 
 # ----------------------------------------------------------------------------- checkers
+@_student_facing
 def check_function(
     student: Callable,
     reference: Callable,
@@ -840,6 +1012,7 @@ def check_function(
         print(f"ok: {name} matches the reference on {len(cases)} case(s).")
 
 
+@_student_facing
 def check_raises(
     student: Callable,
     args: Any,
@@ -925,6 +1098,7 @@ def _parameters_text(sig: inspect.Signature) -> str:
     return "(" + ", ".join(str(p) for p in params) + ")"
 
 
+@_student_facing
 def check_signature(student: Callable, reference: Callable, *, name: str | None = None) -> None:
     """Check that the student's parameters have the reference's names, order and defaults.
 
@@ -966,11 +1140,19 @@ def check_signature(student: Callable, reference: Callable, *, name: str | None 
 
 
 # ----------------------------------------------------------------------------- delegation
+#: The instructor's tooling (the ``course`` command, the trusted grader): not the library a
+#: student could hand the work to, and never trapped (the trusted grader runs while traps
+#: are set).
+_COURSE = _LIBRARY + ".course"
+
+
 def _is_library_module_name(module: str | None) -> bool:
     if not module:
         return False
     in_library = module == _LIBRARY or module.startswith(_LIBRARY + ".")
-    return in_library and not (module == _GRADING or module.startswith(_GRADING + "."))
+    tooling = module == _COURSE or module.startswith(_COURSE + ".")
+    grading = module == _GRADING or module.startswith(_GRADING + ".")
+    return in_library and not grading and not tooling
 
 
 def _unwrap(obj: Any) -> list[Any]:
@@ -1054,6 +1236,10 @@ class _Scanner:
         if id(obj) in self.seen:
             return
         self.seen.add(id(obj))
+        view = _source_view(obj)
+        if view is not None:
+            self.classify(view, via)
+            return
         for inner in _unwrap(obj):
             self.classify(inner, via)
         if isinstance(obj, types.FunctionType) and self._is_user(obj):
@@ -1256,6 +1442,7 @@ def _library_trapped(extra: Sequence[Callable], whole_library: bool = True) -> I
             setattr(module, attr, value)
 
 
+@_student_facing
 def check_not_delegating(
     student: Callable,
     forbidden: Callable | Sequence[Callable] = (),
@@ -1331,6 +1518,7 @@ def check_not_delegating(
 
 
 # ----------------------------------------------------------------------------- samplers
+@_student_facing
 def check_sampler(
     student: Callable,
     reference: Callable | None = None,
@@ -1499,8 +1687,8 @@ def check_sampler(
         and not math.isclose(sigma2, 1.0, rel_tol=0.2)
     ):
         hint_var = (
-            "  hint:     the spread looks like var² : did you treat a standard "
-            "deviation as the variance?"
+            "  hint:     the sample variance is about var²: did you pass the variance "
+            "where a standard deviation is expected (numpy's `scale` is sqrt(var))?"
         )
     elif (
         sigma2 > 0
@@ -1508,8 +1696,8 @@ def check_sampler(
         and not math.isclose(sigma2, 1.0, rel_tol=0.2)
     ):
         hint_var = (
-            "  hint:     the spread looks like sqrt(var): did you pass the "
-            "variance where a standard deviation is expected (or the reverse)?"
+            "  hint:     the sample variance is about sqrt(var): did you pass a standard "
+            "deviation where a variance is expected?"
         )
     for hint in hints:
         try:

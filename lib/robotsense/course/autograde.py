@@ -6,7 +6,8 @@ scratch SQLite gradebook holding just the assignment (:func:`.sync.clone_assignm
 one worker process, ``python -m robotsense.course.autograde SETTINGS``, which imports
 nbgrader once and runs nbgrader's own autograde (``force``) for each student the parent
 sends it, with :class:`.execute.GuardedExecute` in place of nbgrader's Execute (the kernel
-in the sandbox, per-cell limits, the tampering probe).
+in the sandbox, per-cell limits, the test cells in a trusted process of :mod:`.trusted`,
+the tampering probe as a tripwire whose notes come back with the result).
 
 For each student the parent
 
@@ -74,6 +75,7 @@ class GradeOptions:
     jobs: int = 1
     sandbox: str = "auto"
     limits: dict = field(default_factory=dict)
+    trusted: bool = True  # test cells in the trusted process (False: in the kernel, as before)
 
     def __post_init__(self) -> None:
         if not isinstance(self.jobs, int) or self.jobs < 1:
@@ -110,6 +112,7 @@ def _worker(settings_file: str) -> int:
     config.GuardedExecute.slot = settings["slot"]
     config.GuardedExecute.sandbox = settings["sandbox"]
     config.GuardedExecute.limits = settings["limits"]
+    config.GuardedExecute.trusted = bool(settings.get("trusted", True))
     if settings.get("cell_timeout"):
         config.Execute.timeout = int(settings["cell_timeout"])
     os.chdir(scratch)
@@ -118,15 +121,19 @@ def _worker(settings_file: str) -> int:
     assignment = settings["assignment"]
     sys.stdout.write(READY + "\n")
     sys.stdout.flush()
+    from .execute import NOTES
+
     for line in sys.stdin:
         student = line.strip()
         if not student:
             continue
+        NOTES.clear()
         result = api.autograde(assignment, student, force=True, create=True)
         out = {
             "student": student,
             "success": bool(result.get("success")),
             "log": result.get("log", "") + result.get("error", ""),
+            "notes": list(NOTES),
         }
         sys.stdout.write(MARK + json.dumps(out) + "\n")
         sys.stdout.flush()
@@ -180,6 +187,7 @@ class _Slot:
         self.kernels = self.dir / "kernels"
         self.proc: subprocess.Popen | None = None
         self.lines: queue.Queue = queue.Queue()
+        self.notes: list[str] = []  # the worker's notes on the last student graded
         self.scratch.mkdir(parents=True)
         self.kernels.mkdir()
         # the kernel's user may pass through to its own folder, list nothing, read nothing
@@ -200,6 +208,7 @@ class _Slot:
                     "sandbox": self.opts.sandbox,
                     "limits": self.opts.limits,
                     "cell_timeout": self.opts.cell_timeout,
+                    "trusted": self.opts.trusted,
                 }
             )
         )
@@ -251,6 +260,7 @@ class _Slot:
 
     def grade(self, student: str) -> NbgraderResult:
         """Send ``student`` to the worker; its result, or a timeout / death result."""
+        self.notes = []
         if self.proc is None or self.proc.poll() is not None:
             self.start()
         self.proc.stdin.write(student + "\n")
@@ -276,6 +286,7 @@ class _Slot:
                 return NbgraderResult(1, "".join(noise) + note + "\n")
             if line.startswith(MARK):
                 data = json.loads(line[len(MARK) :])
+                self.notes = [str(n) for n in data.get("notes", [])]
                 return NbgraderResult(0 if data["success"] else 1, "".join(noise) + data["log"])
             noise.append(line)
 
@@ -374,22 +385,33 @@ def autograde_each(
                     out = slot.scratch / course.coursedir.autograded_directory / student
                     for folder in (sub, out):
                         shutil.rmtree(folder, ignore_errors=True)
-                    handed = course.step_path("submitted", student, assignment)
-                    log = intake(handed, release, sub / assignment)
-                    run_ = slot.grade(student)
-                    if run_.ok:
-                        graded = out / assignment
-                        _chmod_tree(graded)
-                        with lock:
-                            url = "sqlite:///" + str(slot.scratch / "gradebook.db")
-                            with Gradebook(url) as src, course.gradebook() as dst:
-                                copy_submission(src, dst, assignment, student)
-                            _replace_tree(
-                                graded, course.step_path("autograded", student, assignment)
-                            )
-                    for folder in (sub, out):
-                        shutil.rmtree(folder, ignore_errors=True)
-                    done.put(Graded(student, run_, log.notes))
+                    notes: list[str] = []
+                    # One student's intake, grading or copying back that fails marks that
+                    # student with the reason; the others are graded (a worker that cannot
+                    # start is a machine fault and stops the run).
+                    try:
+                        handed = course.step_path("submitted", student, assignment)
+                        notes = list(intake(handed, release, sub / assignment).notes)
+                        run_ = slot.grade(student)
+                        notes += slot.notes
+                        if run_.ok:
+                            graded = out / assignment
+                            _chmod_tree(graded)
+                            with lock:
+                                url = "sqlite:///" + str(slot.scratch / "gradebook.db")
+                                with Gradebook(url) as src, course.gradebook() as dst:
+                                    copy_submission(src, dst, assignment, student)
+                                _replace_tree(
+                                    graded, course.step_path("autograded", student, assignment)
+                                )
+                    except WorkerError:
+                        raise
+                    except Exception as exc:  # noqa: BLE001 - reported for this student only
+                        run_ = NbgraderResult(1, f"[course | ERROR] {type(exc).__name__}: {exc}\n")
+                    finally:
+                        for folder in (sub, out):
+                            shutil.rmtree(folder, ignore_errors=True)
+                    done.put(Graded(student, run_, notes))
             except BaseException as exc:  # noqa: BLE001 - passed on to the parent thread
                 done.put(exc)
             finally:

@@ -18,16 +18,29 @@ executes the notebook cell by cell as nbgrader does, with four differences:
   ``numpy.linalg``), of every ``robotsense`` module and of the kernel's own machinery. A
   test cell that runs after any of them was replaced gets an error ``Tampering`` naming the
   cell that did it and what it replaced; it scores 0 whatever it printed.
-* **Output is capped** at ``Limits.output_bytes`` per cell: beyond it, outputs are dropped
-  and one line says so (not an error: the cell keeps its score).
+* **Test cells run in a trusted process** (``trusted``, on by default): every test cell
+  (a grade cell without solution) runs in the worker's helper process of
+  :mod:`.trusted`, never in the kernel; the names it takes from the notebook are proxies
+  that call the student's functions in the kernel and get plain data back (:mod:`.driver`,
+  :mod:`.wire`). The cell's outputs (the checker's messages, its error) are written into
+  the notebook, so nbgrader scores it as always. Hidden tests never enter the kernel.
+* **Output is capped** at ``Limits.output_bytes`` per cell and ``notebook_output_bytes``
+  per notebook: beyond either, the kernel's outputs are dropped and one line says so (not
+  an error: the cell keeps its score). Error outputs are never dropped, and the outputs of
+  trusted test cells are not counted against the student's budget.
 
 The probe runs inside the student's interpreter, so it is a tripwire, not a proof: code
 written to defeat this very probe (e.g. by forging identities it reports) could pass it.
+With ``trusted`` on, no grade depends on it: what it finds is a note on the hand-in
+(:data:`NOTES`, printed by ``course grade``); with ``trusted`` off (the earlier path, kept
+for comparison) a test cell after a replacement gets the error ``Tampering`` (0 points).
 The README says what the sandbox does and does not protect.
 """
 
 from __future__ import annotations
 
+import ast
+import asyncio
 import contextlib
 import json
 import os
@@ -35,18 +48,30 @@ import re
 import shutil
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
 from jupyter_client.kernelspec import KernelSpec
 from jupyter_client.manager import AsyncKernelManager
-from jupyter_core.utils import run_sync
+from jupyter_core.utils import ensure_async, run_sync
 from nbclient.exceptions import CellTimeoutError, DeadKernelError
+from nbformat import from_dict
 from nbformat.notebooknode import NotebookNode
 from nbgrader.preprocessors import Execute
-from traitlets import Dict, Integer, Unicode
+from traitlets import Bool, Dict, Integer, Unicode
 
 from .sandbox import BASE_UID, Limits, choose_mode, python_binds
+
+#: Notes on the hand-in just graded (the tripwire's findings), read and cleared by the
+#: worker of :mod:`.autograde` after each student.
+NOTES: list[str] = []
+#: The worker's trusted test process (:class:`.trusted.TrustedProcess`), reused per notebook.
+_TRUSTED = None
+#: The user expression that asks the kernel's driver (:mod:`.driver`).
+_ASK = "__import__('importlib').import_module('robotsense.course.driver').answer({!r})"
+#: Seconds a kernel gets to answer after it was interrupted at the time limit.
+_GRACE = 20.0
 
 #: Modules whose functions the probe watches (those loaded when the probe first runs).
 WATCHED = (
@@ -163,6 +188,12 @@ class GuardedExecute(Execute):
     )
     limits = Dict({}, help="keyword arguments of sandbox.Limits").tag(config=True)
     probe_timeout = Integer(60, help="seconds to wait for the tampering probe").tag(config=True)
+    trusted = Bool(
+        True, help="run the test cells in the trusted process (robotsense.course.trusted)"
+    ).tag(config=True)
+    notebook_output_bytes = Integer(
+        16 * 2**20, help="output the kernel may send over all cells of one notebook"
+    ).tag(config=True)
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         kwargs.setdefault("kernel_manager_class", SandboxedKernelManager)
@@ -220,10 +251,129 @@ class GuardedExecute(Execute):
         self._dead: str | None = None
         self._tampered: str | None = None
         self._baseline: dict | None = None
+        self._nb_bytes = 0
+        self._student_sources: list[str] = []
+        self._sent_sources = 0
+        if self.trusted:
+            self._helper().begin()
         try:
             return super().preprocess(nb, resources, km)
         finally:
             self._remove_kernel_dir()
+            if self._tampered is not None and self.trusted:
+                NOTES.append(
+                    f"[course] tripwire: {self._tampered} (the tests ran outside the "
+                    "notebook's kernel: no grade depends on this)"
+                )
+
+    # ------------------------------------------------------------ trusted test cells
+    def _helper(self):
+        global _TRUSTED
+        if _TRUSTED is None:
+            from .trusted import TrustedProcess
+
+            base = Path(self.scratch or tempfile.gettempdir())
+            _TRUSTED = TrustedProcess(base / f"trusted-{os.getpid()}.log")
+        return _TRUSTED
+
+    def _run_trusted(self, cell: NotebookNode, index: int) -> None:
+        """Run a test cell in the trusted process; its outputs become the cell's."""
+        limit = self.timeout if self.timeout and self.timeout > 0 else 3600
+        deadline = time.monotonic() + limit
+        new = self._student_sources[self._sent_sources :]
+        self._sent_sources = len(self._student_sources)
+        outputs, gone = self._helper().run_test(
+            cell.source,
+            index,
+            _cell_name(cell, index),
+            new,
+            self._ask_kernel,
+            deadline,
+            f"this cell ran longer than {limit} s and was stopped",
+        )
+        cell.outputs = [from_dict(o) for o in outputs]
+        cell.execution_count = None
+        for o in cell.outputs:
+            self._nb_bytes += len(json.dumps(o, default=str))
+        if gone is not None:
+            self._dead = f"the kernel died earlier, in {_cell_name(cell, index)} ({gone})"
+
+    def _ask_kernel(self, request: str, deadline: float, on_callback) -> dict:
+        """One request to the kernel's driver; see :meth:`.trusted.TrustedProcess.run_test`."""
+        try:
+            result = run_sync(self._async_ask)(_ASK.format(request), deadline, on_callback)
+        except DeadKernelError:
+            return {"dead": self._death_reason()}
+        if result.get("stuck"):
+            with contextlib.suppress(Exception):
+                run_sync(self.km.shutdown_kernel)(now=True)
+        return result
+
+    async def _async_ask(self, expression: str, deadline: float, on_callback) -> dict:
+        import zmq
+        import zmq.asyncio
+
+        from .driver import CALLBACK
+
+        msg_id = self.kc.execute(
+            "",
+            silent=True,
+            store_history=False,
+            user_expressions={"r": expression},
+            allow_stdin=True,
+        )
+        shell, stdin = self.kc.shell_channel, self.kc.stdin_channel
+        poller = zmq.asyncio.Poller()
+        poller.register(shell.socket, zmq.POLLIN)
+        poller.register(stdin.socket, zmq.POLLIN)
+        interrupted: float | None = None
+        while True:
+            now = time.monotonic()
+            if interrupted is None and now >= deadline:
+                with contextlib.suppress(Exception):
+                    await ensure_async(self.km.interrupt_kernel())
+                interrupted = now
+            if interrupted is not None and now >= interrupted + _GRACE:
+                return {"stuck": "it did not stop when interrupted at the time limit"}
+            end = deadline if interrupted is None else interrupted + _GRACE
+            events = dict(await poller.poll(timeout=int(1000 * min(max(end - now, 0.0), 1.0))))
+            if not events:
+                if not await ensure_async(self.km.is_alive()):
+                    raise DeadKernelError("Kernel died")
+                await asyncio.sleep(0)
+                continue
+            if stdin.socket in events:
+                msg = await stdin.get_msg(timeout=0)
+                if (
+                    msg.get("parent_header", {}).get("msg_id") == msg_id
+                    and msg.get("msg_type") == "input_request"
+                ):
+                    prompt = str(msg.get("content", {}).get("prompt", ""))
+                    value = ""
+                    if interrupted is None and prompt.startswith(CALLBACK):
+                        value = on_callback(prompt[len(CALLBACK) :])
+                    self.kc.input(value)
+            if shell.socket in events:
+                msg = await shell.get_msg(timeout=0)
+                if msg.get("parent_header", {}).get("msg_id") == msg_id:
+                    break
+        if interrupted is not None:
+            return {"timeout": True}
+        content = msg.get("content", {})
+        value = (
+            content.get("user_expressions", {}).get("r") if content.get("status") == "ok" else None
+        )
+        if not isinstance(value, dict) or value.get("status") != "ok":
+            why = content.get("ename") or (value or {}).get("ename") or "no value"
+            return {"error": str(why)[:200]}
+        text = value.get("data", {}).get("text/plain", "")
+        try:
+            answer = ast.literal_eval(text)
+        except (ValueError, SyntaxError, MemoryError, RecursionError):
+            return {"error": "an answer that is not a string"}
+        if not isinstance(answer, str):
+            return {"error": "an answer that is not a string"}
+        return {"answer": answer}
 
     def _not_run(self, cell: NotebookNode, index: int, why: str) -> None:
         cell.outputs = [_error("NotRun", f"{_cell_name(cell, index)} was not run: {why}")]
@@ -271,7 +421,10 @@ class GuardedExecute(Execute):
 
     def _start_probe(self) -> None:
         tests = [c.source for c in self.nb.cells if c.cell_type == "code" and is_test_cell(c)]
-        code = _imports(modules_to_watch(tests))
+        modules = modules_to_watch(tests)
+        if self.trusted:  # the kernel's side of the trusted test cells, before student code
+            modules.append("robotsense.course.driver")
+        code = _imports(modules)
         msg_id = self.kc.execute(code, silent=True, store_history=False)
         self.wait_for_reply(msg_id)
         self._baseline = self._probe()
@@ -292,52 +445,68 @@ class GuardedExecute(Execute):
             return cell, resources
         self._cell_bytes = 0
         self._cut = False
+        self._nb_cut = False
         test = is_test_cell(cell)
-        try:
-            # test cells stay out of IPython's history (In, _ih): a later cell cannot print them
-            cell = self.execute_cell(cell, index, store_history=not test)
-        except DeadKernelError:
-            why = self._death_reason()
-            cell.outputs.append(
-                _error("KernelDied", f"the kernel died while running this cell ({why})")
-            )
-            self._dead = f"the kernel died earlier, in {_cell_name(cell, index)} ({why})"
-            return cell, resources
-        except CellTimeoutError:  # over the limit, and it did not stop when interrupted
-            cell.outputs = [o for o in cell.outputs if o.get("ename") != "CellTimeoutError"]
-            cell.outputs.append(
-                _error(
-                    "CellTimeout",
-                    f"this cell ran longer than {self.timeout} s and did not stop when "
-                    "interrupted; the kernel was stopped",
+        if test and self.trusted:
+            self._run_trusted(cell, index)
+            if self._dead is not None:
+                return cell, resources
+        else:
+            if not test:
+                self._student_sources.append(cell.source)
+            try:
+                # test cells stay out of IPython's history (In, _ih): a later cell cannot
+                # print them
+                cell = self.execute_cell(cell, index, store_history=not test)
+            except DeadKernelError:
+                why = self._death_reason()
+                cell.outputs.append(
+                    _error("KernelDied", f"the kernel died while running this cell ({why})")
                 )
-            )
-            self._dead = f"the kernel was stopped in {_cell_name(cell, index)} (time limit)"
-            with contextlib.suppress(Exception):
-                run_sync(self.km.shutdown_kernel)(now=True)
-            return cell, resources
-        if test:
-            # nbgrader gives partial credit for a test cell's value and stops reading at it,
-            # even before an error; the course's checkers return nothing, so a value in a
-            # test cell can only come from a student's hook: drop it, errors first
-            outs = [o for o in cell.outputs if o.get("output_type") != "execute_result"]
-            cell.outputs = [o for o in outs if o.get("output_type") == "error"] + [
-                o for o in outs if o.get("output_type") != "error"
-            ]
-        if self._cut:
-            cell.outputs.append(
-                NotebookNode(
-                    output_type="stream",
-                    name="stdout",
-                    text=f"\n[course] output cut: this cell sent more than "
-                    f"{self._limits.output_bytes} bytes of output\n",
+                self._dead = f"the kernel died earlier, in {_cell_name(cell, index)} ({why})"
+                return cell, resources
+            except CellTimeoutError:  # over the limit, and it did not stop when interrupted
+                cell.outputs = [o for o in cell.outputs if o.get("ename") != "CellTimeoutError"]
+                cell.outputs.append(
+                    _error(
+                        "CellTimeout",
+                        f"this cell ran longer than {self.timeout} s and did not stop when "
+                        "interrupted; the kernel was stopped",
+                    )
                 )
-            )
-        if any(o.get("ename") == "CellTimeoutError" for o in cell.outputs):
-            cell.outputs = [o for o in cell.outputs if o.get("ename") != "CellTimeoutError"]
-            cell.outputs.append(
-                _error("CellTimeout", f"this cell ran longer than {self.timeout} s and was stopped")
-            )
+                self._dead = f"the kernel was stopped in {_cell_name(cell, index)} (time limit)"
+                with contextlib.suppress(Exception):
+                    run_sync(self.km.shutdown_kernel)(now=True)
+                return cell, resources
+            if test:
+                # nbgrader gives partial credit for a test cell's value and stops reading at
+                # it, even before an error; the course's checkers return nothing, so a value
+                # in a test cell can only come from a student's hook: drop it, errors first
+                outs = [o for o in cell.outputs if o.get("output_type") != "execute_result"]
+                cell.outputs = [o for o in outs if o.get("output_type") == "error"] + [
+                    o for o in outs if o.get("output_type") != "error"
+                ]
+            if self._cut or self._nb_cut:
+                what = (
+                    f"this cell sent more than {self._limits.output_bytes} bytes of output"
+                    if self._cut
+                    else f"this notebook sent more than {self.notebook_output_bytes} bytes "
+                    "of output in all"
+                )
+                cell.outputs.append(
+                    NotebookNode(
+                        output_type="stream",
+                        name="stdout",
+                        text=f"\n[course] output cut: {what}\n",
+                    )
+                )
+            if any(o.get("ename") == "CellTimeoutError" for o in cell.outputs):
+                cell.outputs = [o for o in cell.outputs if o.get("ename") != "CellTimeoutError"]
+                cell.outputs.append(
+                    _error(
+                        "CellTimeout", f"this cell ran longer than {self.timeout} s and was stopped"
+                    )
+                )
         try:
             digest = self._probe(_DIGEST)
             changes = [] if digest == self._digest else self._changes(self._probe())
@@ -351,7 +520,7 @@ class GuardedExecute(Execute):
             more = f" and {len(changes) - 5} more" if len(changes) > 5 else ""
             shown = ", ".join(changes[:5]) + more
             self._tampered = f"{_cell_name(cell, index)} replaced {shown}"
-        if self._tampered is not None and is_test_cell(cell):
+        if self._tampered is not None and test and not self.trusted:
             cell.outputs.append(
                 _error(
                     "Tampering",
@@ -383,7 +552,17 @@ class GuardedExecute(Execute):
     def output(self, outs, msg, display_id, cell_index):  # noqa: D102 - nbclient's hook
         size = len(json.dumps(msg.get("content", {}), default=str))
         self._cell_bytes = getattr(self, "_cell_bytes", 0) + size
-        if self._cell_bytes > self._limits.output_bytes:
-            self._cut = True
-            return None
+        self._nb_bytes = getattr(self, "_nb_bytes", 0) + size
+        if msg.get("msg_type") == "error" and size > self._limits.output_bytes:
+            content = dict(msg.get("content", {}))
+            content["traceback"] = [f"{content.get('ename', 'Error')}: (traceback cut)"]
+            content["evalue"] = str(content.get("evalue", ""))[:10000]
+            msg = {**msg, "content": content}
+        if msg.get("msg_type") != "error":  # an error is never dropped: it scores the cell
+            if self._cell_bytes > self._limits.output_bytes:
+                self._cut = True
+                return None
+            if self._nb_bytes > self.notebook_output_bytes:
+                self._nb_cut = True
+                return None
         return super().output(outs, msg, display_id, cell_index)

@@ -8,13 +8,20 @@ it removes the region from the source (as ``generate_assignment`` does) and shor
 error output to its last line, ``ExceptionName: message``, so the student keeps the
 checker's message (input, expected, returned, hint) but not the test code.
 
-A student's cell can also print the code of cells that ran before it (IPython keeps it in
-``In``) or, with an IPython hook, of the test cell that is running. So before anything is
-cleared, every line of every hidden region is collected, and each output line of every cell
-(streams, results, errors) that contains one of them is replaced by a placeholder.
+Since ``course grade`` runs the test cells in a trusted process (:mod:`.trusted`), the
+hidden tests never reach the student's kernel, so no student cell can print them. As a
+second line of defence (and for notebooks graded the earlier way, with the tests in the
+kernel), before anything is cleared every line of every hidden region is collected, and
+each output line of every cell (streams, results, errors) that contains one of them is
+replaced by a placeholder. Lines are compared with their blanks made plain (a no-break or
+other Unicode space counts as a space, runs of blanks as one, zero-width characters are
+ignored), so a hidden line printed with other blanks is still found.
 """
 
 from __future__ import annotations
+
+import re
+import unicodedata
 
 from nbgrader.preprocessors import ClearHiddenTests
 
@@ -23,8 +30,19 @@ MIN_SCRUBBED = 12
 PLACEHOLDER = "[a line of a hidden test was removed here]"
 
 
+_INVISIBLE = re.compile("[\u200b-\u200d\u2060\ufeff\u00ad]")
+_BLANKS = re.compile(r"\s+")
+
+
+def plain(text: str) -> str:
+    """``text`` with its blanks made plain: compatibility forms (NFKC, e.g. a no-break
+    space becomes a space), zero-width characters removed, every run of blanks one space."""
+    text = _INVISIBLE.sub("", unicodedata.normalize("NFKC", text))
+    return _BLANKS.sub(" ", text).strip()
+
+
 def hidden_lines(source: str, begin: str, end: str) -> set[str]:
-    """The stripped lines between ``begin`` and ``end`` markers of ``source``."""
+    """The lines between ``begin`` and ``end`` markers of ``source``, blanks made plain."""
     lines, inside = set(), False
     for line in source.splitlines():
         if begin in line:
@@ -32,14 +50,15 @@ def hidden_lines(source: str, begin: str, end: str) -> set[str]:
         elif end in line:
             inside = False
         elif inside and len(line.strip()) >= MIN_SCRUBBED:
-            lines.add(line.strip())
+            lines.add(plain(line))
     return lines
 
 
 def _scrub(text: str, secret: set[str]) -> str:
     out = []
     for line in text.split("\n"):
-        out.append(PLACEHOLDER if any(s in line for s in secret) else line)
+        shown = plain(line)
+        out.append(PLACEHOLDER if any(s in shown for s in secret) else line)
     return "\n".join(out)
 
 

@@ -105,7 +105,9 @@ def main(argv: list[str]) -> int:
     os.close(log)
     _set_limits(limits, uid)
     if settings["mode"] == "bwrap":  # bwrap (as root: setpriv inside it) drops the user id
-        command = bwrap_command(kernel, kernel_dir, settings["binds"], uid)
+        command = bwrap_command(
+            kernel, kernel_dir, settings["binds"], uid, disk_bytes=limits.disk_bytes
+        )
     else:
         command = kernel
         os.chdir(kernel_dir / "work")

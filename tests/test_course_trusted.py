@@ -1,0 +1,358 @@
+"""The trusted test process (:mod:`robotsense.course.trusted`) and its wire format.
+
+Fast tests without nbgrader: the helper process is the real one
+(:class:`~robotsense.course.trusted.TrustedProcess`), the "kernel" is the real driver
+(:mod:`robotsense.course.driver`) answering in this process over a namespace the test
+fills with a student's functions. The whole path through a sandboxed kernel is tested by
+``test_course_every_assignment.py`` and ``test_course_hostile.py``.
+"""
+
+from __future__ import annotations
+
+import time
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from robotsense import grading
+from robotsense.course import driver, wire
+from robotsense.course.trusted import SourceIndex, TrustedProcess, free_names
+
+
+# ----------------------------------------------------------------------------- wire
+@pytest.mark.parametrize(
+    "value",
+    [
+        None,
+        True,
+        3,
+        2.5,
+        float("nan"),
+        -float("inf"),
+        "sonar",
+        (1, 2.0),
+        [1, (2, 3)],
+        {"a": 1, 2: [3.0]},
+        {1, 2},
+        1 + 2j,
+        b"\x00\x01",
+        np.float64(1.5),
+        np.int32(-3),
+        np.bool_(True),
+        np.arange(6).reshape(2, 3),
+        np.array([True, False]),
+        np.array(["ab", "c"]),
+        np.zeros((2, 0)),
+    ],
+)
+def test_plain_values_cross_the_wire_unchanged(value):
+    data = wire.loads(wire.dumps(wire.Encoder().encode(value)))
+    back = wire.Decoder().decode(data)
+    assert type(back) is type(value)
+    if isinstance(value, np.ndarray):
+        assert back.dtype == value.dtype and back.shape == value.shape
+        assert np.array_equal(back, value)
+    elif isinstance(value, float) and np.isnan(value):
+        assert np.isnan(back)
+    else:
+        assert back == value
+
+
+class _Float(float):
+    pass
+
+
+class _Array(np.ndarray):
+    pass
+
+
+@pytest.mark.parametrize(
+    "value",
+    [
+        _Float(1.0),
+        np.zeros(2).view(_Array),
+        np.array([object()]),
+        object(),
+        lambda: 1,
+        SimpleNamespace(a=1),
+    ],
+)
+def test_values_that_are_not_plain_data_are_refused(value):
+    with pytest.raises(wire.NotPlainData):
+        wire.Encoder().encode(value)
+
+
+@pytest.mark.parametrize(
+    "data",
+    [
+        {"x": 1},
+        {"a": "not base64!"},
+        {"t": 5},
+        {"s": ["O", 1]},
+        {"d": [[{"l": []}, 1]]},
+        {"r": ["m", "C", [["_private", 1]]]},
+        {"g": [1, "PCG64", {}]},
+        [1, 2],
+    ],
+)
+def test_malformed_or_refused_encodings_raise_not_plain_data(data):
+    with pytest.raises(wire.NotPlainData):
+        wire.Decoder().decode(data)
+
+
+def test_an_object_array_saved_with_pickle_is_refused():
+    import base64
+    import io
+
+    buffer = io.BytesIO()
+    np.save(buffer, np.array([{"a": 1}], dtype=object), allow_pickle=True)
+    with pytest.raises(wire.NotPlainData):
+        wire.decode_array(base64.b64encode(buffer.getvalue()).decode())
+
+
+def test_a_dataclass_comes_back_as_a_record_of_its_fields():
+    from robotsense.calibration import InfraredFit
+
+    back = wire.Decoder().decode(wire.Encoder().encode(InfraredFit(1.5, 30.0)))
+    assert isinstance(back, wire.Record) and (back.a, back.c) == (1.5, 30.0)
+    assert grading._compare(InfraredFit(1.5, 30.0), back, 1e-9, 1e-9) is None
+
+
+# ----------------------------------------------------------------------------- source
+def test_free_names_leave_out_what_the_cell_binds_and_the_builtins():
+    source = (
+        "import numpy as np\nfrom robotsense import grading\n"
+        "def f(x):\n    return helper(x) + len(x)\nfor i in range(3):\n    tof_distance(i)\n"
+    )
+    assert sorted(free_names(source)) == ["helper", "tof_distance"]
+
+
+def _refused(sources: list[str], name: str) -> str | None:
+    index = SourceIndex()
+    index.add(sources)
+    stand_in = SimpleNamespace()
+    view = index.view(name)
+    try:
+        grading._refuse_library(view if view is not None else stand_in, [], name)
+    except AssertionError as exc:
+        return str(exc)
+    return None
+
+
+def test_the_static_check_reads_the_definition_from_the_source():
+    clean = "import numpy as np\ndef tof_distance(t, speed):\n    return np.asarray(t) * speed / 2"
+    assert _refused([clean], "tof_distance") is None
+    calls = (
+        "from robotsense import sensors\ndef tof_distance(t, speed):\n"
+        "    return sensors.tof_distance(t, speed)"
+    )
+    assert "sensors.tof_distance" in _refused([calls], "tof_distance")
+    imported = "from robotsense.sensors import tof_distance"
+    assert "library's own function" in _refused([clean, imported], "tof_distance")
+    helper = (
+        "import robotsense.sensors as rs\ndef _h(t, v):\n    return rs.tof_distance(t, v)\n"
+        "def tof_distance(t, speed):\n    return _h(t, speed)"
+    )
+    assert "robotsense" in _refused([helper], "tof_distance")
+    inside = (
+        "def tof_distance(t, speed):\n    import robotsense.sensors\n"
+        "    return robotsense.sensors.tof_distance(t, speed)"
+    )
+    assert "imports robotsense.sensors" in _refused([inside], "tof_distance")
+
+
+def test_data_computed_with_the_library_is_not_delegation():
+    cells = [
+        "from robotsense import sensors\nreadings = sensors.simulate_infrared([0.1], rng=1)",
+        "%time x = 1\ndef fit(d):\n    return readings * d",
+    ]
+    assert _refused(cells, "fit") is None
+
+
+# ----------------------------------------------------------------------------- the process
+class _Kernel:
+    """The driver in this process, over a namespace of student functions."""
+
+    def __init__(self, monkeypatch, student_source: str) -> None:
+        self.ns: dict = {}
+        exec(student_source, self.ns)  # noqa: S102 - the test's own student code
+        self.callback = None
+        monkeypatch.setattr(driver, "_user_ns", lambda: self.ns)
+        monkeypatch.setattr(driver, "_kernel", lambda: SimpleNamespace(raw_input=self._raw_input))
+
+    def _raw_input(self, prompt: str) -> str:
+        assert prompt.startswith(driver.CALLBACK)
+        return self.callback(prompt[len(driver.CALLBACK) :])
+
+    def ask(self, request: str, deadline: float, on_callback) -> dict:
+        self.callback = on_callback
+        return {"answer": driver.answer(request)}
+
+
+@pytest.fixture(scope="module")
+def helper():
+    process = TrustedProcess()
+    process.start()
+    yield process
+    process.stop()
+
+
+def _run(helper, kernel, test_source: str, student_source: str) -> list:
+    helper.begin()
+    outputs, gone = helper.run_test(
+        test_source,
+        3,
+        "cell 4 (test)",
+        [student_source],
+        kernel.ask,
+        time.monotonic() + 120,
+        "too long",
+    )
+    assert gone is None
+    return outputs
+
+
+def _errors(outputs: list) -> list[str]:
+    return [f"{o['ename']}: {o['evalue']}" for o in outputs if o["output_type"] == "error"]
+
+
+TOF_TEST = """\
+import numpy as np
+from robotsense import grading, sensors
+
+grading.check_function(tof_distance, sensors.tof_distance,
+                       cases=[(0.01, 343.0), (np.array([1e-3, 2e-3]), 343.0)], name="tof_distance")
+for bad in [(-1e-3, 343.0), (1e-3, 0.0)]:
+    grading.check_raises(tof_distance, bad, ValueError, reference=sensors.tof_distance)
+grading.check_signature(tof_distance, sensors.tof_distance)
+grading.check_not_delegating(tof_distance, sensors.tof_distance, cases=[(0.01, 343.0)])
+"""
+RIGHT_TOF = """\
+import numpy as np
+
+
+def tof_distance(t, speed):
+    t, v = np.asarray(t, dtype=float), np.asarray(speed, dtype=float)
+    if np.any(t < 0) or np.any(v <= 0):
+        raise ValueError("t must be >= 0 and speed > 0")
+    d = v * t / 2
+    return float(d) if d.ndim == 0 else d
+"""
+
+
+@pytest.mark.parametrize(
+    ("student", "expected"),
+    [
+        (RIGHT_TOF, None),
+        (RIGHT_TOF.replace("v * t / 2", "v * t"), "does not match the reference"),
+        (RIGHT_TOF.replace("raise ValueError", "raise TypeError"), "should raise ValueError"),
+        (
+            RIGHT_TOF.replace(
+                "def tof_distance(t, speed)", "def tof_distance(time, speed)"
+            ).replace("np.asarray(t,", "np.asarray(time,"),
+            "the parameters must be",
+        ),
+        (
+            RIGHT_TOF.replace(
+                "return float(d) if d.ndim == 0 else d",
+                "import robotsense.sensors as s\n    return s.tof_distance(t, speed)",
+            ),
+            "must not use the robotsense library",
+        ),
+        (RIGHT_TOF.replace("return float(d)", "return type('F', (float,), {})(d)"), "NotPlainData"),
+        (
+            RIGHT_TOF.replace("return float(d) if d.ndim == 0 else d", "raise NotImplementedError"),
+            "NotImplementedError",
+        ),
+    ],
+    ids=["right", "wrong", "wrong-exception", "signature", "delegates", "float-subclass", "stub"],
+)
+def test_a_test_cell_runs_in_the_trusted_process(helper, monkeypatch, student, expected):
+    outputs = _run(helper, _Kernel(monkeypatch, student), TOF_TEST, student)
+    errors = _errors(outputs)
+    if expected is None:
+        assert not errors, errors
+        assert "ok: tof_distance matches the reference" in outputs[0]["text"]
+    else:
+        assert len(errors) == 1 and expected in errors[0], errors
+
+
+SAMPLER_TEST = """\
+import numpy as np
+from robotsense import distributions, grading
+
+def triangle(x):
+    return np.maximum(0.0, 1.0 - np.abs(x))
+
+grading.check_sampler(sample_rejection, distributions.sample_rejection,
+                      args=(triangle, 1.0, 1.0), mean=0.0, var=1 / 6,
+                      name="sample_rejection", seed=11, size=1000)
+"""
+RIGHT_SAMPLER = """\
+import numpy as np
+
+
+def sample_rejection(f, b, f_max, size=None, rng=None):
+    rng = np.random.default_rng() if rng is None else rng
+    n = 1 if size is None else int(np.prod(size))
+    out = []
+    while len(out) < n:
+        x = rng.uniform(-b, b, size=2 * n)
+        y = rng.uniform(0.0, f_max, size=2 * n)
+        out.extend(x[y <= f(x)])
+    out = np.array(out[:n])
+    return float(out[0]) if size is None else out.reshape(size)
+"""
+
+
+@pytest.mark.parametrize(
+    ("student", "expected"),
+    [
+        (RIGHT_SAMPLER, None),
+        (
+            RIGHT_SAMPLER.replace(
+                "rng = np.random.default_rng() if rng is None else rng",
+                "rng = np.random.default_rng(5)",
+            ),
+            "different seeds",
+        ),
+        (RIGHT_SAMPLER.replace("y <= f(x)", "y > f(x)"), "sample"),
+    ],
+    ids=["right", "ignores-rng", "wrong"],
+)
+def test_a_sampler_gets_its_generator_and_calls_the_tests_function_back(
+    helper, monkeypatch, student, expected
+):
+    outputs = _run(helper, _Kernel(monkeypatch, student), SAMPLER_TEST, student)
+    errors = _errors(outputs)
+    if expected is None:
+        assert not errors, errors
+    else:
+        assert len(errors) == 1 and expected in errors[0], errors
+
+
+def test_a_generator_advances_as_the_students_did(helper, monkeypatch):
+    student = "def draw(rng):\n    return float(rng.normal())"
+    test = (
+        "import numpy as np\nrng = np.random.default_rng(3)\nfirst = draw(rng)\n"
+        "second = draw(rng)\nref = np.random.default_rng(3)\n"
+        "assert (first, second) == (ref.normal(), ref.normal()), (first, second)\nprint('same')"
+    )
+    outputs = _run(helper, _Kernel(monkeypatch, student), test, student)
+    assert not _errors(outputs) and "same" in outputs[0]["text"]
+
+
+def test_warnings_and_prints_of_the_student_reach_the_cell_on_stdout(helper, monkeypatch):
+    student = (
+        "import numpy as np\nimport warnings\ndef f(x):\n    print('debug', x)\n"
+        "    return float(np.float64(1.0) / np.float64(x))"
+    )
+    test = (
+        "from robotsense import grading\ngrading.check_function(f, lambda x: np.inf, cases=[0.0])"
+    )
+    test = "import numpy as np\n" + test
+    outputs = _run(helper, _Kernel(monkeypatch, student), test, student)
+    assert not _errors(outputs), _errors(outputs)
+    assert [o["name"] for o in outputs] == ["stdout"]
+    assert "debug 0.0" in outputs[0]["text"] and "RuntimeWarning" in outputs[0]["text"]

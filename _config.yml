@@ -103,6 +103,9 @@ sphinx:
   # merge `config` below into the configuration jupyter-book derives from this file
   # (html_context etc. would otherwise be replaced as a whole; lists are still replaced)
   recursive_update: true
+  # _ext/ on sys.path for the book's own extension (listed in `extensions` below)
+  local_extensions:
+    chapter_notebooks: _ext/
   config:
     # The full extension list: jupyter-book's defaults WITHOUT sphinx_thebe (no live-code
     # launch buttons; in this environment it also writes `const THEBE_JS_URL` twice into
@@ -122,6 +125,8 @@ sphinx:
       - sphinxcontrib.bibtex
       - sphinx.ext.mathjax
       - sphinx-mathjax-offline
+      # each chapter also as a notebook (.ipynb in the download button): _ext/chapter_notebooks.py
+      - chapter_notebooks
     # (jupyter-book passes only bibtex_bibfiles through from the top level)
     bibtex_reference_style: author_year
     bibtex_default_style: plain
@@ -132,5 +137,15 @@ sphinx:
     nb_render_markdown_format: myst
     html_context:
       # pydata-sphinx-theme reads the colour mode from the template context; left
-      # empty, the theme logs "Got invalid theme mode" as a console error on every page
-      default_mode: light
+      # empty, the theme logs "Got invalid theme mode" as a console error on every page.
+      # "auto": the page follows the reader's system setting (light or dark).
+      default_mode: auto
+    html_theme_options:
+      # pydata-sphinx-theme 0.17.1 fills in navbar_persistent = [search-button-field]
+      # whenever the user's options lack the key, ignoring sphinx-book-theme's empty
+      # value in its theme.conf. The theme then renders its own header bar, whose
+      # hidden ☰ button comes first in the page: both themes' scripts bind the sidebar
+      # toggles to that first `.primary-toggle` (document.querySelector), so the ☰ and
+      # the contents button the reader sees do nothing. Setting the key keeps the
+      # header out (tests/test_browser.py taps the buttons at 390, 768 and 1280 px).
+      navbar_persistent: []

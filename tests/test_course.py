@@ -421,7 +421,8 @@ def test_release_writes_student_version_zip_and_gradebook_entry(released):
     assert "raise NotImplementedError" in text
     archive = released / "release" / "01_demo.zip"
     with zipfile.ZipFile(archive) as zf:
-        assert zf.namelist() == ["01_demo/demo.ipynb"]
+        # the notebook and, next to it, the students' wheel of robotsense (README)
+        assert zf.namelist() == ["01_demo/demo.ipynb", "01_demo/robotsense-0.1.0-py3-none-any.whl"]
         assert zf.read("01_demo/demo.ipynb") == student.read_bytes()
     first = archive.read_bytes()
     assert cli.main(["--course-dir", str(released), "release", "01_demo"]) == 0

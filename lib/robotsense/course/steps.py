@@ -19,7 +19,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .autograde import GradeOptions, WorkerError, autograde_each
+from .escape import printable
 from .layout import Course, CourseError, NbgraderResult
+from .wheel import WheelError, build_wheel
 
 #: nbgrader's feedback preprocessors with :class:`.hidden.HideHiddenTests` in front (kept as
 #: names: the class is imported by nbgrader's process, not by this one).
@@ -61,11 +63,15 @@ class Released:
     max_score: float
 
 
-def make_zip(folder: Path, archive: Path, prefix: str) -> tuple[str, ...]:
+def make_zip(
+    folder: Path, archive: Path, prefix: str, extra: Sequence[Path] = ()
+) -> tuple[str, ...]:
     """Zip every file of ``folder`` into ``archive`` under ``prefix/``, reproducibly.
 
     Entries are sorted, dated 1980-01-01 and mode 0644, so the same release gives the same
-    bytes. Checkpoints, caches and hidden files are left out. Returns the stored names.
+    bytes. Checkpoints, caches and hidden files are left out. The ``extra`` files (the
+    students' wheel of robotsense) are stored next to them, under ``prefix/<name>``.
+    Returns the stored names.
     """
 
     def wanted(path: Path) -> bool:
@@ -76,9 +82,10 @@ def make_zip(folder: Path, archive: Path, prefix: str) -> tuple[str, ...]:
     archive.parent.mkdir(parents=True, exist_ok=True)
     tmp = archive.with_name(archive.name + ".tmp")
     names = []
+    stored = [(f"{prefix}/{p.relative_to(folder).as_posix()}", p) for p in files]
+    stored += [(f"{prefix}/{p.name}", p) for p in extra]
     with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-        for path in files:
-            name = f"{prefix}/{path.relative_to(folder).as_posix()}"
+        for name, path in sorted(stored):
             info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
             info.external_attr = 0o644 << 16
             info.compress_type = zipfile.ZIP_DEFLATED
@@ -106,6 +113,10 @@ def release(course: Course, assignments: Sequence[str], *, echo: bool = False) -
         course.check_assignment(name)
     done: list[Released] = []
     failed: list[str] = []
+    try:  # the students install the library from this wheel (README, "For students")
+        wheel = build_wheel()
+    except WheelError as exc:
+        raise CourseError(str(exc)) from None
     for name in names:
         result = course.run_nbgrader(["generate_assignment", name, "--force"], echo=echo)
         if not result.ok:
@@ -113,7 +124,7 @@ def release(course: Course, assignments: Sequence[str], *, echo: bool = False) -
             continue
         folder = course.release_dir / name
         archive = course.zip_dir / f"{name}.zip"
-        files = make_zip(folder, archive, name)
+        files = make_zip(folder, archive, name, extra=[wheel])
         with course.gradebook() as gb:
             max_score = float(gb.find_assignment(name).max_score)
         done.append(Released(name, folder, archive, files, max_score))
@@ -283,8 +294,8 @@ def format_grades(assignment: str, results: Sequence[StudentResult]) -> str:
                 note = (note + "; " if note else "") + f"{r.manual} cell(s) need manual grading"
         else:
             failed = "-"
-            note = f"NOT GRADED ({r.status}): {r.reason}"
-        rows.append((r.student, _num(r.score), _num(r.max_score), failed, note))
+            note = f"NOT GRADED ({r.status}): {printable(r.reason, 500)}"
+        rows.append((printable(r.student, 80), _num(r.score), _num(r.max_score), failed, note))
     widths = [max(len(row[i]) for row in rows) for i in range(4)]
     lines = [
         f"Autograded {assignment}: {len(graded)} of {len(results)} submission(s) graded",
@@ -297,7 +308,8 @@ def format_grades(assignment: str, results: Sequence[StudentResult]) -> str:
         lines.append("What the grader repaired or noticed in the hand-ins:")
         for r in noted:
             for n in r.notes:
-                lines.append(f"  {r.student}: {n.removeprefix('[course] ')}")
+                note = printable(n.removeprefix("[course] "), 1000)
+                lines.append(f"  {printable(r.student, 80)}: {note}")
     counts: Counter[str] = Counter()
     names: set[str] = set()
     for r in graded:
@@ -310,7 +322,7 @@ def format_grades(assignment: str, results: Sequence[StudentResult]) -> str:
             lines.append("  none")
         width = max((len(n) for n in names), default=0)
         for name in sorted(names, key=lambda n: (-counts[n], n)):
-            lines.append(f"  {name.ljust(width)}  {counts[name]}")
+            lines.append(f"  {printable(name, 80).ljust(width)}  {counts[name]}")
     return "\n".join(lines)
 
 
@@ -322,20 +334,39 @@ def autograded_students(course: Course, assignment: str) -> list[str]:
     return sorted(e.name for e in base.iterdir() if (e / assignment).is_dir())
 
 
-def feedback(
+@dataclass
+class FeedbackReport:
+    """What ``course feedback`` wrote: the pages, and the students without one and why."""
+
+    assignment: str
+    files: list[Path] = field(default_factory=list)
+    failed: list[tuple[str, str]] = field(default_factory=list)
+
+
+def feedback_report(
     course: Course,
     assignment: str,
     *,
     students: Sequence[str] = (),
     show_hidden_tests: bool = False,
     echo: bool = False,
-) -> list[Path]:
-    """Run ``nbgrader generate_feedback <a> --force``; return the HTML files it wrote.
+    progress: bool = False,
+) -> FeedbackReport:
+    """Write the HTML feedback of each student, one process per student (:mod:`.feedback`).
 
-    Unless ``show_hidden_tests``, the feedback leaves out the hidden tests' code (source and
-    traceback lines; :mod:`.hidden`) and keeps their messages. Raises :class:`StepFailed`
-    when nbgrader reports an error (after it tried every student).
+    The autograded notebooks go through nbgrader's ``generate_feedback --force`` in a child
+    process with a memory limit, and a student it gives no page is tried again in a process
+    of their own; a notebook over the size limit is not rendered; every page is sanitised
+    (no script, event handler or ``javascript:`` URL of the student: :mod:`.sanitize`). Unless
+    ``show_hidden_tests``, the feedback leaves out the hidden tests' code (source and
+    traceback lines; :mod:`.hidden`) and keeps their messages. A student whose feedback
+    fails (a notebook too large, the memory or time limit, an error of nbgrader) is listed
+    in ``failed`` with the reason; the others get theirs.
     """
+    from tqdm import tqdm
+
+    from .feedback import feedback_all
+
     course.check_assignment(assignment)
     graded = autograded_students(course, assignment)
     if not graded:
@@ -343,7 +374,7 @@ def feedback(
             f"nothing autograded for {assignment} in {course.coursedir.autograded_directory}/; "
             f"run `course grade {assignment}` first"
         )
-    targets = list(students) or graded
+    targets = sorted(set(students)) if students else graded
     missing = sorted(set(targets) - set(graded))
     if missing:
         raise CourseError(f"no autograded submission of {assignment} for {', '.join(missing)}")
@@ -352,22 +383,62 @@ def feedback(
         if show_hidden_tests
         else [f"--GenerateFeedback.preprocessors={name}" for name in FEEDBACK_PREPROCESSORS]
     )
-    base = ["generate_feedback", assignment, "--force", *extra]
-    if students:
-        runs = [course.run_nbgrader([*base, "--student", s], echo=echo) for s in targets]
-    else:
-        runs = [course.run_nbgrader(base, echo=echo)]
-    files = sorted(
-        p for s in targets for p in course.step_path("feedback", s, assignment).glob("*.html")
+    report = FeedbackReport(assignment)
+    bar = tqdm(
+        total=len(targets),
+        desc=f"feedback {assignment}",
+        unit="student",
+        file=sys.stderr,
+        disable=not progress,
     )
-    bad = [run for run in runs if not run.ok]
-    if bad:
+
+    def done(run) -> None:
+        report.files.extend(run.files)
+        if not run.ok:
+            report.failed.append((run.student, run.reason))
+        bar.update(1)
+
+    feedback_all(course, assignment, list(targets), graded, extra, echo=echo, done=done)
+    bar.close()
+    report.failed.sort()
+    report.files.sort()
+    return report
+
+
+def format_feedback(course: Course, report: FeedbackReport) -> str:
+    """The pages written (relative to the course) and the students without feedback."""
+    folder = course.root / course.coursedir.feedback_directory
+    lines = [
+        f"Feedback for {report.assignment}: {len(report.files)} file(s) in "
+        f"{course.relative(folder)}/"
+    ]
+    lines += [f"  {printable(course.relative(f), 300)}" for f in report.files]
+    if report.failed:
+        lines.append(f"No feedback for {len(report.failed)} student(s):")
+        lines += [f"  {printable(s, 80)}: {printable(why, 500)}" for s, why in report.failed]
+    return "\n".join(lines)
+
+
+def feedback(
+    course: Course,
+    assignment: str,
+    *,
+    students: Sequence[str] = (),
+    show_hidden_tests: bool = False,
+    echo: bool = False,
+) -> list[Path]:
+    """The pages of :func:`feedback_report`; raises :class:`StepFailed` naming the students
+    without feedback (after every student was tried)."""
+    report = feedback_report(
+        course, assignment, students=students, show_hidden_tests=show_hidden_tests, echo=echo
+    )
+    if report.failed:
         raise StepFailed(
             "nbgrader generate_feedback failed: "
-            + "; ".join(_nbgrader_reason(r) for r in bad)
-            + (f" ({len(files)} feedback file(s) written)" if files else "")
+            + "; ".join(f"{s}: {why}" for s, why in report.failed)
+            + (f" ({len(report.files)} feedback file(s) written)" if report.files else "")
         )
-    return files
+    return report.files
 
 
 # -------------------------------------------------------------------------- export

@@ -14,6 +14,7 @@ parts:
       - file: chapters/06_sensor_models
       - file: chapters/07_mle
       - file: chapters/08_killian
+      - file: chapters/09_localization
   - caption: Assignments
     chapters:
       - file: exercises/01_sensors/01_sensors
@@ -23,6 +24,8 @@ parts:
       - file: exercises/05_motion_models/05_motion_models
       - file: exercises/06_sensor_models/06_sensor_models
       - file: exercises/07_mle/07_mle
+      - file: exercises/08_killian/08_killian
+      - file: exercises/09_localization/09_localization
   - caption: Reference
     chapters:
       - file: ALGORITHMS

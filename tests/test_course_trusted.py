@@ -356,3 +356,56 @@ def test_warnings_and_prints_of_the_student_reach_the_cell_on_stdout(helper, mon
     assert not _errors(outputs), _errors(outputs)
     assert [o["name"] for o in outputs] == ["stdout"]
     assert "debug 0.0" in outputs[0]["text"] and "RuntimeWarning" in outputs[0]["text"]
+
+
+def test_a_failed_check_is_recorded_message_first_without_grader_frames():
+    """The error output the trusted side writes for a failed check is what the student
+    reads in the feedback: the checker's message first, at most 15 lines under 80
+    characters, no frame of robotsense.grading."""
+    from robotsense.course.trusted import _error_output
+
+    def doubled(t, speed):
+        return speed * t
+
+    with pytest.raises(AssertionError) as info:
+        grading.check_function(
+            doubled, lambda t, speed: speed * t / 2, cases=[(0.01, 343.0)], name="tof_distance"
+        )
+    out = _error_output(info.value, "<cell>", "test cell")
+    lines = out["traceback"]
+    assert "tof_distance: case 1 of 1 does not match the reference." in lines[0]
+    assert len(lines) <= 15 and all(len(line) < 90 for line in lines)
+    assert not any("grading.py" in line or "Traceback" in line for line in lines)
+    assert out["ename"] == "AssertionError"
+
+
+def test_hidden_test_feedback_shows_the_wrapped_message_only():
+    import nbformat
+
+    from robotsense.course.hidden import HideHiddenTests
+
+    cell = nbformat.v4.new_code_cell(
+        "# Hidden tests\n### BEGIN HIDDEN TESTS\nsecret_check()\n### END HIDDEN TESTS\n"
+    )
+    message = "tof_distance: case 1 of 4 does not match the reference.\n  hint:     " + (
+        "your value is twice the expected one " * 4
+    )
+    cell.metadata["nbgrader"] = {
+        "grade": True,
+        "solution": False,
+        "locked": True,
+        "points": 1,
+        "grade_id": "tof_distance_hidden_tests",
+        "schema_version": 3,
+    }
+    cell.outputs = [
+        nbformat.v4.new_output(
+            "error", ename="AssertionError", evalue=message, traceback=["secret_check()"]
+        )
+    ]
+    nb = nbformat.v4.new_notebook(cells=[cell])
+    nb, _ = HideHiddenTests().preprocess(nb, {})
+    shown = nb.cells[0].outputs[0]["traceback"]
+    assert shown[0].startswith("AssertionError: tof_distance: case 1 of 4")
+    assert all(len(line) < 80 for line in shown) and len(shown) <= 15
+    assert not any("secret_check" in line for line in shown)

@@ -25,6 +25,8 @@ import unicodedata
 
 from nbgrader.preprocessors import ClearHiddenTests
 
+from robotsense.grading import display_lines
+
 #: Hidden-test lines shorter than this (")", "else:") are too common to scrub outputs for.
 MIN_SCRUBBED = 12
 PLACEHOLDER = "[a line of a hidden test was removed here]"
@@ -97,7 +99,9 @@ class HideHiddenTests(ClearHiddenTests):
         if had_hidden and cell.cell_type == "code":
             for output in cell.get("outputs", []):
                 if output.get("output_type") == "error":
-                    output["traceback"] = [
+                    # the message alone, wrapped and shortened as the student sees a visible
+                    # test's (at most 15 lines of under 80 characters)
+                    output["traceback"] = display_lines(
                         f"{output.get('ename', 'Error')}: {output.get('evalue', '')}"
-                    ]
+                    )
         return cell, resources

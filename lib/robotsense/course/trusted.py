@@ -741,6 +741,17 @@ def _error_output(exc: BaseException, filename: str, label: str) -> dict:
         evalue = str(exc)
     except Exception:  # noqa: BLE001
         evalue = "<the message could not be read>"
+    render = getattr(exc, "_render_traceback_", None)
+    if callable(render):  # a failed check: its message first, as IPython shows it
+        with contextlib.suppress(Exception):
+            lines = [str(line) for line in render()]
+            if lines:
+                return {
+                    "output_type": "error",
+                    "ename": ename,
+                    "evalue": evalue,
+                    "traceback": lines,
+                }
     lines = ["-" * 75, f"{ename:<42}Traceback (most recent call last)"]
     for frame, lineno in traceback.walk_tb(exc.__traceback__):
         if frame.f_code.co_filename != filename or frame.f_locals.get("__tracebackhide__"):

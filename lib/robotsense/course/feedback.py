@@ -21,15 +21,13 @@ process out of memory and nobody got feedback. Here (:func:`feedback_all`):
 from __future__ import annotations
 
 import contextlib
-import os
 import shutil
 import signal
-import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from .layout import Course, NbgraderResult, nbgrader_env
+from .layout import Course, NbgraderResult, run_captured
 
 #: Autograded notebooks larger than this get no feedback page (reported instead).
 MAX_NOTEBOOK_BYTES = 100 * 2**20
@@ -135,29 +133,9 @@ def _run_child(
         listing = Path(tmp) / "folders"
         listing.write_text("".join(f"{f}\n" for f in folders))
         cmd = [sys.executable, "-m", "robotsense.course.feedback", str(MEMORY_BYTES)]
-        proc = subprocess.Popen(
-            [*cmd, str(marker), str(listing), *args],
-            cwd=course.root,
-            env=nbgrader_env(),
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            errors="replace",
-            start_new_session=True,
-        )
         try:
-            out, _ = proc.communicate(timeout=TIMEOUT)
-            code: int | None = proc.returncode
-        except subprocess.TimeoutExpired:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGKILL)
-            out, _ = proc.communicate()
-            code = None
+            result = run_captured([*cmd, str(marker), str(listing), *args], course.root, TIMEOUT)
         except BaseException:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
             for folder in folders:
                 _remove_pages(folder)
             raise
@@ -165,9 +143,9 @@ def _run_child(
     if not sanitised:  # killed half way: nothing it wrote may stay
         for folder in folders:
             _remove_pages(folder)
-    if echo and out:
-        sys.stderr.write(out if out.endswith("\n") else out + "\n")
-    return NbgraderResult(code, out), sanitised
+    if echo and result.log:
+        sys.stderr.write(result.log if result.log.endswith("\n") else result.log + "\n")
+    return result, sanitised
 
 
 def feedback_one(

@@ -125,6 +125,38 @@ class NbgraderResult:
         return [m.group(1) for m in found if m and m.group(1)]
 
 
+def run_captured(cmd: Sequence[str], cwd: Path, timeout: float | None) -> NbgraderResult:
+    """Run ``cmd`` in ``cwd`` with nbgrader's environment; its exit status and merged log.
+
+    The process gets its own session, so that a timeout (status None) or an exception here
+    (re-raised) ends it together with everything it started, and only those.
+    """
+    proc = subprocess.Popen(
+        list(cmd),
+        cwd=cwd,
+        env=nbgrader_env(),
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        errors="replace",
+        start_new_session=True,
+    )
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+        return NbgraderResult(proc.returncode, out)
+    except subprocess.TimeoutExpired:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        out, _ = proc.communicate()
+        return NbgraderResult(None, out)
+    except BaseException:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        raise
+
+
 class Course:
     """A course directory with an ``nbgrader_config.py``.
 
@@ -273,32 +305,13 @@ class Course:
         The process gets its own session, so a timeout ends nbgrader together with the
         kernel it started (and only those). ``echo`` copies the log to stderr afterwards.
         """
-        cmd = [sys.executable, "-m", "nbgrader", *args]
-        proc = subprocess.Popen(
-            cmd,
-            cwd=self.root,
-            env=nbgrader_env(),
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            errors="replace",
-            start_new_session=True,
-        )
-        try:
-            out, _ = proc.communicate(timeout=timeout)
-            code: int | None = proc.returncode
-        except subprocess.TimeoutExpired:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGKILL)
-            out, _ = proc.communicate()
-            code = None
-            out += f"\n[course | ERROR] stopped after the time limit of {timeout:g} s\n"
-        except BaseException:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-            raise
-        if echo and out:
-            sys.stderr.write(out if out.endswith("\n") else out + "\n")
-        return NbgraderResult(code, out)
+        result = run_captured([sys.executable, "-m", "nbgrader", *args], self.root, timeout)
+        if result.timed_out:
+            result = NbgraderResult(
+                None,
+                result.log + f"\n[course | ERROR] stopped after the time limit of {timeout:g} s\n",
+            )
+        if echo and result.log:
+            log = result.log
+            sys.stderr.write(log if log.endswith("\n") else log + "\n")
+        return result

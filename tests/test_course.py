@@ -525,8 +525,11 @@ def test_failing_students_do_not_stop_the_others(released, tmp_path, capsys):
     cd = ["--course-dir", str(released)]
     assert cli.main([*cd, "collect", str(src), "-a", "01_demo"]) == 0
     capsys.readouterr()
-    # 10 s: far beyond the ~1 s the right submission takes, far below nbgrader's 30 s per cell
-    assert cli.main([*cd, "grade", "01_demo", "--timeout", "10", "--no-progress"]) == 0
+    # 40 s per student: far beyond the few seconds the right submission takes (its kernel,
+    # the trusted test process, nbgrader), on a loaded machine too, and far below the
+    # limit per cell, so that the endless student is stopped as a whole
+    grade = ["grade", "01_demo", "--timeout", "40", "--cell-timeout", "300", "--no-progress"]
+    assert cli.main([*cd, *grade]) == 0
     out = capsys.readouterr().out
     assert "2 of 3 submission(s) graded" in out
     rows = {line.split()[0]: line for line in out.splitlines() if line[:2] in ("a1", "b2", "c3")}

@@ -1591,9 +1591,12 @@ def _thread_patch(folder, right, release):
 
 def hidden_test_lines() -> list[str]:
     """The lines of the hidden tests of 01_sensors (12 characters or more) that the student
-    version does not hold anyway (``import numpy as np`` is in its first cell)."""
+    version does not hold anyway (``import numpy as np`` is in its first cell), not even
+    across its line breaks: the feedback's text is compared with its blanks collapsed, so
+    ``classify_sensor, sensors.classify_sensor,`` of a hidden test is also the text of two
+    lines of a visible one."""
     release = nbformat.read(ROOT / "exercises" / ASSIGNMENT / NOTEBOOK, as_version=4)
-    visible = {ln.strip() for c in release.cells for ln in c.source.splitlines()}
+    visible = plain_spaces("\n".join(c.source for c in release.cells))
     lines = []
     for cell in source_notebook().cells:
         inside = False
@@ -1602,7 +1605,7 @@ def hidden_test_lines() -> list[str]:
                 inside = True
             elif "END HIDDEN TESTS" in line:
                 inside = False
-            elif inside and len(line.strip()) >= 12 and line.strip() not in visible:
+            elif inside and len(line.strip()) >= 12 and plain_spaces(line.strip()) not in visible:
                 lines.append(line.strip())
     return lines
 

@@ -91,8 +91,11 @@ def site() -> Iterator[str]:
         thread.join(timeout=10)
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def browser() -> Iterator[object]:
+    # Module scope, not session: while a sync_playwright() block is open its asyncio loop
+    # counts as running in this thread, and a later module's own sync_playwright() (or any
+    # sync API) then refuses to start ("Sync API inside the asyncio loop").
     if not CHROMIUM.exists():
         _no_browser(f"{CHROMIUM} is not installed")
     try:

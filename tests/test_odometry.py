@@ -1,6 +1,5 @@
 """Tests of robotsense.odometry: wheel odometry, the ICC arc, dead reckoning, encoders and
-the mecanum and Ackermann helpers (seed 000 slide "Odometry", seed 001 "Differential
-Drive", "Mecanum Wheels").
+the mecanum and Ackermann helpers (chapter 4 of the book, "Odometry").
 
 All tests are deterministic (fixed seeds, derandomized hypothesis); tolerances are stated
 next to each comparison.
@@ -37,7 +36,7 @@ poses = st.tuples(coords, coords, st.floats(min_value=-math.pi, max_value=math.p
 
 
 def icc_rotation(pose, v_l, v_r, l_, dt):
-    """Seed 001, literally: rotate (x, y) about the ICC by ω dt (needs v_r != v_l)."""
+    """The ICC form of chapter 4, literally: rotate (x, y) about the ICC by ω dt (v_r != v_l)."""
     x, y, th = pose
     w = (v_r - v_l) / l_
     r = 0.5 * l_ * (v_l + v_r) / (v_r - v_l)

@@ -1,7 +1,8 @@
 """Calibration: fit sensor models to ground-truth data, invert them, build range models.
 
-Chapter 2 of the course (seed 000, slides "Sensor Calibration", "IR Sensor Model",
-"US Sensor Model"; Prorok et al. 2010, Fig. 5 and Table IV). Calibration relates a
+Chapter 2 of the book, "Calibration" (its sections "The three steps of a calibration",
+"Calibrating an infrared proximity sensor", "Calibrating a sonar" and "A range model:
+the spread of the readings"; Prorok et al. 2010, Fig. 5 and Table IV). Calibration relates a
 reading to the quantity it senses: set the sensor up with ground truth, tabulate
 readings, fit a curve; the range model describes the spread of the readings around it.
 
@@ -106,7 +107,8 @@ def fit_infrared(d: ArrayLike, reading: ArrayLike) -> InfraredFit:
 
     References
     ----------
-    Seed 000, slide "Sensor Calibration" (step 3, fit the curve).
+    Chapter 2 of the book, "Calibrating an infrared proximity sensor" ("The model" and
+    "Step 3: the fit").
     """
     d_arr = require_positive(d, "d")
     r = as_array(reading, "reading")
@@ -148,7 +150,7 @@ def infrared_reading(d: ArrayLike, fit: InfraredFit) -> float | np.ndarray:
 
     References
     ----------
-    Seed 000, slide "Sensor Calibration".
+    Chapter 2 of the book, "Calibrating an infrared proximity sensor" ("The model").
     """
     a, c = _check_fit(fit)
     d_arr = require_positive(d, "d")
@@ -183,7 +185,8 @@ def infrared_distance(reading: ArrayLike, fit: InfraredFit) -> float | np.ndarra
 
     References
     ----------
-    Seed 000, slide "Sensor Calibration".
+    Chapter 2 of the book, "Calibrating an infrared proximity sensor" ("Inverting the
+    curve").
     """
     a, c = _check_fit(fit)
     if not a > 0:
@@ -352,7 +355,8 @@ def windowed_range_model(
     References
     ----------
     Prorok et al. (2010), Fig. 5 (range models of the Khepera III infrared and
-    ultrasound sensors, windows w = 40 and w = 0.04); seed 000, slide "IR Sensor Model".
+    ultrasound sensors, windows w = 40 and w = 0.04); chapter 2 of the book, "A range
+    model: the spread of the readings".
     """
     d_arr = as_array(d, "d")
     z_arr = as_array(z, "z")
@@ -427,7 +431,7 @@ def fit_sonar(tof: ArrayLike, d_true: ArrayLike) -> SonarFit:
 
     References
     ----------
-    Seed 000, slides "Sensor Calibration" and "US Sensor Model".
+    Chapter 2 of the book, "Calibrating a sonar".
     """
     t = require_nonnegative(tof, "tof")
     d_arr = as_array(d_true, "d_true")
@@ -463,7 +467,8 @@ def air_temperature(speed: ArrayLike) -> float | np.ndarray:
 
     References
     ----------
-    ALGORITHMS.md, "Sensors" (``c(T) = 331.3 + 0.606 T``).
+    The book page "Notation and conventions", "Sensors" (``c(T) = 331.3 + 0.606 T``);
+    chapter 2 of the book, "Calibrating a sonar".
     """
     v = require_positive(speed, "speed")
     temp = (v - SPEED_OF_SOUND_0C) / SPEED_OF_SOUND_SLOPE

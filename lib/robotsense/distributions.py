@@ -4,7 +4,7 @@ The error distributions of the probabilistic motion and sensor models (Thrun,
 Burgard and Fox, *Probabilistic Robotics*, 2005, Section 5.3 and Table 5.2 for the
 densities, Table 5.4 for the samplers; the book page "Notation and conventions",
 "Error distributions"). As in
-the corrected printing of the book, every function takes the **variance** ``var``
+the corrected printing of Thrun et al., every function takes the **variance** ``var``
 (``prob(a, b)`` is "an error distribution over ``a`` with mean 0 and variance
 ``b``"), not the standard deviation.
 
@@ -153,7 +153,7 @@ def sample_normal(
     r"""Draw zero-mean samples with variance ``var`` from a (near) normal distribution.
 
     ``method="exact"`` uses :meth:`numpy.random.Generator.normal`. ``method="sum12"``
-    is the book's approximation by the central limit theorem,
+    is Thrun et al.'s approximation by the central limit theorem (Table 5.4),
 
     .. math:: x = \tfrac12 \sum_{i=1}^{12} \operatorname{rand}(-b, b),
               \qquad b = \sqrt{\sigma^2},

@@ -1,8 +1,9 @@
 """Moments, Gaussians, transforming and fusing them.
 
-Chapter 3 of the course (seed 000, lecture 2 "Describing and manipulating pdfs":
-moments in 1-D and 2-D, moment matching, transforming variables, combining pdfs;
-ALGORITHMS.md, "Moments and Gaussians"). A set of readings is summarised by its
+Chapter 3 of the book, "Representing uncertainty: moments and Gaussian moment matching"
+(moments in 1-D and 2-D, moment matching, transforming variables, combining pdfs; the
+book page "Notation and conventions", "Moments and Gaussians"). A set of readings is
+summarised by its
 weighted moments; moment matching represents it by the normal distribution with the
 same mean and (co)variance. Pushing a Gaussian through a function gives the
 distribution of the transformed quantity: exactly for linear maps, approximately
@@ -16,8 +17,8 @@ Conventions
   Gaussian has ``mean`` of shape ``(k,)`` and ``cov`` of shape ``(k, k)``.
 - Weights ``p`` are normalised to sum 1 by the functions (any positive total works,
   e.g. integer counts of a histogram); they must be >= 0 and not all zero.
-- Moments are *population* moments (weights ``1/n``, ``ddof=0``), as the slides write
-  them; multiply the variance by ``n/(n-1)`` for the unbiased sample variance.
+- Moments are *population* moments (weights ``1/n``, ``ddof=0``), as chapter 3 of the
+  book writes them; multiply the variance by ``n/(n-1)`` for the unbiased sample variance.
 - A nonlinear map ``f`` for the transforms is **vectorised**: it takes an array of
   ``n`` points of shape ``(n, k)`` and returns ``(n, m)`` (a 1-D result of length
   ``n`` is read as ``m = 1``), e.g. :func:`polar_to_cartesian`.
@@ -202,8 +203,9 @@ def moments(
 
     References
     ----------
-    Seed 000, slides "Representing Uncertainty" and "Expectations of moments in 1D";
-    ALGORITHMS.md, "Moments and Gaussians".
+    Chapter 3 of the book, "Moments in one dimension"; Thrun, Burgard, Fox (2005),
+    Section 2.2 (expectation and covariance); the book page "Notation and conventions",
+    "Moments and Gaussians".
     """
     z_arr = _samples(z)
     w = _weights(p, z_arr.shape, "z")
@@ -255,7 +257,8 @@ def fit_normal(
 
     References
     ----------
-    Seed 000, slide "Fitting models by moment matching"; ALGORITHMS.md.
+    Chapter 3 of the book, "Fitting a normal distribution by moment matching"; the book
+    page "Notation and conventions", "Moments and Gaussians".
     """
     z_arr = _samples(z)
     w = _weights(p, z_arr.shape, "z")
@@ -295,8 +298,9 @@ def fit_gaussian(Z: ArrayLike, p: ArrayLike | None = None) -> tuple[np.ndarray, 
 
     References
     ----------
-    Seed 000, lecture 2 "Expectations of moments in 2D: covariance and correlation";
-    ALGORITHMS.md.
+    Chapter 3 of the book, "Moments in two dimensions"; Thrun, Burgard, Fox (2005),
+    Section 2.2 (covariance); the book page "Notation and conventions", "Moments and
+    Gaussians".
     """
     z_arr = require_shape(Z, "Z", (None, None))
     if z_arr.shape[-2] < 1:
@@ -332,7 +336,7 @@ def correlation(cov: ArrayLike) -> np.ndarray:
 
     References
     ----------
-    Seed 000, lecture 2 "Covariance and correlation".
+    Chapter 3 of the book, "Moments in two dimensions".
     """
     c = require_shape(cov, "cov", (None, None))
     if c.shape[-1] != c.shape[-2]:
@@ -387,7 +391,8 @@ def covariance_ellipse(
 
     References
     ----------
-    Seed 000, lecture 2 (2-D Gaussians); ALGORITHMS.md.
+    Chapter 3 of the book, "Moments in two dimensions"; the book page "Notation and
+    conventions", "Moments and Gaussians".
     """
     m = _mean_vector(mean)
     if m.shape != (2,):
@@ -507,7 +512,8 @@ def prob_gaussian(x: ArrayLike, mean: ArrayLike, cov: ArrayLike) -> float | np.n
 
     References
     ----------
-    Seed 000, slide "Example - Gaussian pdf" (1-D); Thrun, Burgard, Fox (2005), eq. 2.4.
+    Thrun, Burgard, Fox (2005), eq. 2.4; chapter 3 of the book, "Fitting a normal
+    distribution by moment matching".
     """
     m = _mean_vector(mean)
     k = m.size
@@ -552,7 +558,9 @@ def transform_linear(
 
     References
     ----------
-    Seed 000, lecture 2 "Transforming variables"; ALGORITHMS.md.
+    Chapter 3 of the book, "Transforming variables" ("Linear maps: exact"); Thrun,
+    Burgard, Fox (2005), Section 3.2 (linear Gaussian systems); the book page "Notation
+    and conventions", "Moments and Gaussians".
     """
     m = _mean_vector(mean)
     k = m.size
@@ -880,8 +888,10 @@ def fuse_gaussians(
 
     References
     ----------
-    Seed 000, slides "Maximum Likelihood Estimation" (two sonar readings);
-    ALGORITHMS.md, "Moments and Gaussians" and "Maximum likelihood".
+    Chapter 3 of the book, "Combining pdfs: the product of two Gaussians", and chapter
+    7, "Two sonar readings of one position"; Thrun, Burgard, Fox (2005), Section 3.2
+    (the Kalman filter's measurement update); the book page "Notation and conventions",
+    "Moments and Gaussians" and "Maximum likelihood".
     """
     mu = as_array(means, "means")
     var = as_array(variances, "variances")

@@ -14,13 +14,13 @@ Everything outside the array is free space that nobody has mapped.
   cell (exact grid traversal, Amanatides and Woo 1987), or ``z_max`` if the beam
   leaves the map or reaches ``z_max`` first. It feeds the beam model of
   :mod:`robotsense.sensor_models` (Thrun, Burgard, Fox 2005, Section 6.3, "ray
-  casting"; seed 003, "Determine expected distances by ray-tracing").
+  casting").
 - :func:`distance_field` gives, for every cell, the distance to the nearest occupied
   cell (``scipy.ndimage.distance_transform_edt``): the table behind the likelihood
-  field model (Table 6.3; seed 003, "Likelihood field").
+  field model (Thrun, Burgard, Fox 2005, Section 6.4 and Table 6.3).
 
 Poses are ``(x, y, θ)`` (m, m, rad) of shape ``(..., 3)``; ray casting broadcasts over
-the leading dimensions (ALGORITHMS.md, "Conventions").
+the leading dimensions (the book page "Notation and conventions", "Conventions").
 """
 
 from __future__ import annotations
@@ -450,7 +450,7 @@ def distance_field(grid: OccupancyGrid) -> np.ndarray:
     References
     ----------
     Thrun, Burgard, Fox (2005), Section 6.4 and Table 6.3 (likelihood field);
-    ALGORITHMS.md, "Likelihood field".
+    the book page "Notation and conventions", "Likelihood field".
     """
     g = _grid(grid)
     return g.clearance * g.resolution
@@ -1003,8 +1003,8 @@ def ray_cast(
     References
     ----------
     J. Amanatides, A. Woo (1987), "A fast voxel traversal algorithm for ray tracing",
-    Eurographics; Thrun, Burgard, Fox (2005), Section 6.3.1; ALGORITHMS.md, "Beam
-    model".
+    Eurographics; Thrun, Burgard, Fox (2005), Section 6.3.1; the book page "Notation
+    and conventions", "Beam model".
     """
     g = _grid(grid)
     p = require_shape(poses, "poses", (3,))

@@ -4,9 +4,9 @@ Thrun, Burgard and Fox, *Probabilistic Robotics* (2005), Tables 5.1, 5.3 (veloci
 5.5, 5.6 (odometry), as the book page "Notation and conventions" ("Odometry motion
 model", "Velocity motion model") fixes them:
 
-- the error distributions take the **variance** (the corrected printing of the book:
+- the error distributions take the **variance** (the corrected printing of Thrun et al.:
   ``prob(a, b)`` has variance ``b``), and the noise terms are the **squared form**
-  ``α1 δ̂rot1² + α2 δ̂trans²``. Lecture versions of these models write the linear form
+  ``α1 δ̂rot1² + α2 δ̂trans²``. Some presentations of these models write the linear form
   ``α1|δrot1| + α2|δtrans|`` instead, which has two readings. Read as a *variance*
   (the slot it occupies in ``prob(a, b)``), the variance grows linearly with the
   distance: a random walk, whose standard deviation grows like the square root of
@@ -24,7 +24,7 @@ model", "Velocity motion model") fixes them:
 - every angle difference inside a density is wrapped to ``[-π, π)``;
 - :func:`relative_motion` sets ``rot1 = 0`` when ``trans < 1e-9`` (a turn on the spot);
 - :func:`velocity_from_poses` uses the *signed* radius, so a clockwise turn driven
-  forwards gives ``v̂ > 0`` (the book's unsigned ``r*`` gets its sign wrong).
+  forwards gives ``v̂ > 0`` (Thrun et al.'s unsigned ``r*`` gets its sign wrong).
 
 A pose is ``(x, y, θ)`` (m, m, rad), arrays of shape ``(..., 3)``; everything broadcasts
 over leading dimensions (many hypotheses, many particles) and scalars give floats.
@@ -379,7 +379,7 @@ def motion_model_odometry(
         p = p_1\,p_2\,p_3
 
     ``prob`` takes the variance (:func:`robotsense.distributions.prob_normal` or
-    :func:`~robotsense.distributions.prob_triangular`). As in the book this is a density
+    :func:`~robotsense.distributions.prob_triangular`). As in Thrun et al. this is a density
     over :math:`(\delta_{rot1}, \delta_{trans}, \delta_{rot2})`; over pose space it carries
     the Jacobian :math:`1/\hat\delta_{trans}`. A variance that is exactly 0 (a zero
     ``δ̂`` component with the ``α`` that multiply it) gives the Dirac limit of its factor:
@@ -644,7 +644,7 @@ def velocity_from_poses(
         \hat\gamma = \operatorname{wrap}(\theta' - \theta)/\delta t - \hat\omega
 
     ``r̃`` is the *signed* radius (positive when the centre lies to the left of
-    ``x_prev``); the book's unsigned ``r*`` makes ``v̂`` negative for a clockwise turn
+    ``x_prev``); Thrun et al.'s unsigned ``r*`` makes ``v̂`` negative for a clockwise turn
     driven forwards.
 
     Computed in the frame of ``x_prev`` (end point ``(a, b)`` ahead and to the left):
@@ -711,7 +711,8 @@ def motion_model_velocity(
     over ``(x', y', θ')`` needs the factor ``1/|det J|`` of the map from the pose to
     ``(v̂, ω̂, γ̂)``, which is not constant (for ``v = 0.8`` m/s, ``ω = 0.6`` rad/s,
     ``δt = 1.5`` s and small noise this function integrates to about 1.9 over pose
-    space, as chapter 5 of the book measures). Zero variances (``u = 0`` or zero ``α``)
+    space, as the book's chapter 5, "Probabilistic motion models", measures). Zero
+    variances (``u = 0`` or zero ``α``)
     give the Dirac limit as in :func:`motion_model_odometry`.
 
     Parameters
@@ -727,7 +728,8 @@ def motion_model_velocity(
     alpha : array_like, shape (6,)
         ``α1..α6`` >= 0.
     dist : {"normal", "triangular"}
-        Error distribution (an addition to the contract's signature, default as there).
+        Error distribution (not in the signature on the book page "Notation and
+        conventions"; the default is the model given there).
 
     Returns
     -------
@@ -797,7 +799,8 @@ def sample_motion_model_velocity(
         and ``dt`` must broadcast to it.
     rng : numpy.random.Generator or int, optional
     dist : {"normal", "triangular"}
-        (An addition to the contract's signature, default as there.)
+        (Not in the signature on the book page "Notation and conventions"; the default
+        is the model given there.)
 
     Returns
     -------

@@ -1,12 +1,14 @@
-r"""Wheel odometry and dead reckoning: the kinematics of seeds 000 and 001.
+r"""Wheel odometry and dead reckoning: the kinematics of chapter 4 of the book, "Odometry".
 
 A pose is ``(x, y, θ)`` in metres and radians, arrays of shape ``(..., 3)``; every
 function broadcasts over the leading dimensions (many robots, many steps) and returns
-headings wrapped to ``[-π, π)`` (ALGORITHMS.md, "Conventions" and "Odometry").
+headings wrapped to ``[-π, π)`` (the book page "Notation and conventions",
+"Conventions" and "Odometry").
 
-- :func:`diff_drive_step`: the midpoint update of seed 000, slide "Odometry".
-- :func:`icc_step`: the exact arc about the instantaneous centre of curvature (ICC) of
-  seed 001, slides "Differential Drive"; :func:`instantaneous_center` gives the ICC.
+- :func:`diff_drive_step`: the midpoint update (Siegwart, Nourbakhsh & Scaramuzza 2011,
+  chapter 5).
+- :func:`icc_step`: the exact arc about the instantaneous centre of curvature (ICC) of a
+  differential drive; :func:`instantaneous_center` gives the ICC.
 - :func:`arc_step`, :func:`twist_step`: the exact pose after a constant velocity
   (unicycle, synchronous drive) or a constant body twist (mecanum, XR4000).
 - :func:`integrate_odometry`, :func:`velocity_dead_reckoning`: whole logs at once.
@@ -14,7 +16,7 @@ headings wrapped to ``[-π, π)`` (ALGORITHMS.md, "Conventions" and "Odometry").
 - :func:`calibrate_square_run`: the wheel scale and the effective wheelbase from a logged
   run around a square that ends where it started.
 - :func:`mecanum_forward`, :func:`mecanum_inverse`, :func:`mecanum_residual`,
-  :func:`ackermann_step`: the other drives of seed 001, slide "Locomotion of Wheeled Robots".
+  :func:`ackermann_step`: the other drives of chapter 4 of the book, "Other drives".
 - :func:`wrap_angle`: the angle convention, shared with :mod:`robotsense.motion`.
 
 Every exact-arc function uses the chord form of the arc,
@@ -127,7 +129,8 @@ def wrap_angle(theta: ArrayLike) -> float | np.ndarray:
 
     References
     ----------
-    ALGORITHMS.md, "Conventions": angles that are results are wrapped to ``[-π, π)``.
+    The book page "Notation and conventions", "Conventions": angles that are results are
+    wrapped to ``[-π, π)``.
     """
     return scalar_or_array(_wrap(as_array(theta, "theta")))
 
@@ -199,7 +202,9 @@ def diff_drive_step(
 
     References
     ----------
-    Seed 000, slide "Odometry"; ALGORITHMS.md, "Odometry".
+    Siegwart, Nourbakhsh & Scaramuzza (2011), chapter 5 (odometric position
+    estimation); chapter 4 of the book, "One step in the midpoint form"; the book page
+    "Notation and conventions", "Odometry".
     """
     p = _pose(pose)
     dl = as_array(ds_left, "ds_left")
@@ -249,7 +254,8 @@ def instantaneous_center(
 
     References
     ----------
-    Seed 001, slide "Differential Drive"; ALGORITHMS.md, "Odometry".
+    Chapter 4 of the book, "The exact arc about the instantaneous centre of curvature";
+    the book page "Notation and conventions", "Odometry".
     """
     p = _pose(pose)
     vl = as_array(v_left, "v_left")
@@ -315,8 +321,9 @@ def icc_step(
 
     References
     ----------
-    Seed 001, slides "Differential Drive" and "Differential Drive: Forward Kinematics";
-    ALGORITHMS.md, "Odometry".
+    Siegwart, Nourbakhsh & Scaramuzza (2011), chapter 3 (forward kinematics of a
+    differential drive); chapter 4 of the book, "The exact arc about the instantaneous
+    centre of curvature"; the book page "Notation and conventions", "Odometry".
     """
     p = _pose(pose)
     vl = as_array(v_left, "v_left")
@@ -335,7 +342,8 @@ def twist_step(
 ) -> np.ndarray:
     r"""Exact pose after ``dt`` at a constant body twist ``(v_x, v_y, ω)``.
 
-    For a holonomic base (mecanum wheels, the XR4000 of seed 001) the velocity in the
+    For a holonomic base (mecanum wheels, the steered casters of the Nomadic XR4000;
+    chapter 4 of the book, "Other drives") the velocity in the
     robot frame is constant; integrating :math:`\dot x = v_x\cos\theta - v_y\sin\theta`,
     :math:`\dot y = v_x\sin\theta + v_y\cos\theta`, :math:`\dot\theta = \omega` gives
 
@@ -368,7 +376,7 @@ def twist_step(
 
     References
     ----------
-    Seed 001, slides "Mecanum Wheels" and "XR4000 Drive"; Lynch and Park (2017),
+    Chapter 4 of the book, "Other drives"; Lynch and Park (2017),
     *Modern Robotics*, Section 13.4 (odometry with a constant twist).
     """
     p = _pose(pose)
@@ -393,7 +401,8 @@ def arc_step(pose: ArrayLike, v: ArrayLike, omega: ArrayLike, dt: ArrayLike) -> 
 
     in the chord form (module docstring); the straight line when ``ω = 0``. This is the
     motion of a unicycle, of a differential drive with ``v = (v_r + v_l)/2`` and
-    ``ω = (v_r − v_l)/l``, and of a synchronous drive (seed 001).
+    ``ω = (v_r − v_l)/l``, and of a synchronous drive (chapter 4 of the book, "Other
+    drives").
 
     Parameters
     ----------
@@ -416,7 +425,8 @@ def arc_step(pose: ArrayLike, v: ArrayLike, omega: ArrayLike, dt: ArrayLike) -> 
 
     References
     ----------
-    Thrun, Burgard, Fox (2005), Eq. (5.9) (the noise-free step of Table 5.3); seed 001.
+    Thrun, Burgard, Fox (2005), Eq. (5.9) (the noise-free step of Table 5.3); chapter 4
+    of the book, "Other drives".
     """
     p = _pose(pose)
     v_ = as_array(v, "v")
@@ -469,7 +479,7 @@ def ackermann_step(
 
     References
     ----------
-    Seed 001, slide "Locomotion of Wheeled Robots" (car drive); Siegwart, Nourbakhsh,
+    Chapter 4 of the book, "Other drives" (car-like drive); Siegwart, Nourbakhsh,
     Scaramuzza (2011), *Introduction to Autonomous Mobile Robots*, 2nd ed., Section 3.3;
     Lynch and Park (2017), Section 13.3.
     """
@@ -550,7 +560,8 @@ def integrate_odometry(
 
     References
     ----------
-    Seed 000, slide "Odometry"; ALGORITHMS.md, "Odometry".
+    Siegwart, Nourbakhsh & Scaramuzza (2011), chapter 5 (odometric position
+    estimation); the book page "Notation and conventions", "Odometry".
     """
     p = _pose(pose0, "pose0")
     dl = np.atleast_1d(as_array(ds_left, "ds_left"))
@@ -574,8 +585,8 @@ def velocity_dead_reckoning(
 ) -> np.ndarray:
     r"""Dead reckoning from logged velocities: exact arcs of constant ``(v, ω)``.
 
-    The velocity-based counterpart of :func:`integrate_odometry` (seed 001, slides
-    "Dead Reckoning" and "Differential Drive: Forward Kinematics"): the integrals
+    The velocity-based counterpart of :func:`integrate_odometry` (chapter 4 of the book,
+    "Dead reckoning from velocities"): the integrals
     :math:`x(t) = \int v\cos\theta\,dt`, :math:`y(t) = \int v\sin\theta\,dt`,
     :math:`\theta(t) = \int \omega\,dt` evaluated exactly for piecewise constant
     velocities, each interval with :func:`arc_step`.
@@ -600,7 +611,8 @@ def velocity_dead_reckoning(
 
     References
     ----------
-    Seed 001; Thrun, Burgard, Fox (2005), Eq. (5.9).
+    Chapter 4 of the book, "Dead reckoning from velocities"; Thrun, Burgard, Fox (2005),
+    Eq. (5.9).
     """
     p = _pose(pose0, "pose0")
     v_ = np.atleast_1d(as_array(v, "v"))
@@ -648,7 +660,8 @@ def encoder_to_travel(
 
     References
     ----------
-    Seed 000, slides "Odometry" (quadrature encoder); ALGORITHMS.md, "Sensors".
+    Chapter 4 of the book, "From encoder counts to wheel travel"; the book page
+    "Notation and conventions", "Sensors".
     """
     r = require_positive(wheel_radius, "wheel_radius")
     phi = np.asarray(encoder_angle(counts, cpr))
@@ -757,9 +770,10 @@ def mecanum_forward(
         \omega = \frac{r}{4(l_x + l_y)}(-\omega_{fl} + \omega_{fr} - \omega_{rl} + \omega_{rr})
 
     the least-squares inverse of :func:`mecanum_inverse` (exact when the wheel speeds
-    are consistent, :func:`mecanum_residual` = 0). Seed 001 (slide "Mecanum Wheels")
-    writes these averages of the four wheel speeds plus a fourth, the error term, but
-    its text extraction lost the signs; the signs here are the standard ones.
+    are consistent, :func:`mecanum_residual` = 0). These are signed averages of the four
+    wheel speeds (a fourth average, the error term, is :func:`mecanum_residual`); the
+    signs are the standard ones for rollers that form an "X" seen from above (chapter 4
+    of the book, "Other drives"; Lynch and Park 2017, Section 13.2).
 
     Parameters
     ----------
@@ -847,8 +861,8 @@ def mecanum_residual(wheel_speeds: ArrayLike, r: ArrayLike) -> float | np.ndarra
 
     Four wheels, three degrees of freedom: this combination is orthogonal to every column
     of :func:`mecanum_inverse`, so it is 0 for consistent speeds; a nonzero value (m/s)
-    means the wheels fight each other and some of them slip (seed 001, "Mecanum Wheels",
-    the fourth line ``v_error``).
+    means the wheels fight each other and some of them slip (chapter 4 of the book,
+    "Other drives", the fourth line :math:`v_\text{error}`).
 
     Parameters
     ----------
@@ -869,7 +883,7 @@ def mecanum_residual(wheel_speeds: ArrayLike, r: ArrayLike) -> float | np.ndarra
 
     References
     ----------
-    Seed 001, slide "Mecanum Wheels"; Lynch and Park (2017), Section 13.2.
+    Chapter 4 of the book, "Other drives"; Lynch and Park (2017), Section 13.2.
     """
     w = require_shape(wheel_speeds, "wheel_speeds", (4,))
     r_ = require_positive(r, "r")

@@ -1,7 +1,8 @@
 r"""Relative poses, pose-graph edges and odometry noise fitted to a real log.
 
-Chapter 8 of the course (the MIT Killian Court log, :mod:`robotsense.datasets`). A pose
-graph holds poses :math:`\mathbf x_k = (x, y, \theta)` and edges: measured relative poses
+Chapter 8 of the book, "A real robot: Killian Court" (the MIT Killian Court log,
+:mod:`robotsense.datasets`). A pose graph holds poses
+:math:`\mathbf x_k = (x, y, \theta)` and edges: measured relative poses
 :math:`\mathbf z_{ij}`, the pose of :math:`j` seen from :math:`i`, with an information
 matrix :math:`\Omega_{ij}` (inverse covariance). With the composition :math:`\oplus` and
 its inverse :math:`\ominus` of 2-D poses,

@@ -45,7 +45,7 @@ def test_plot_lidar_specs_one_line_per_scanner_log_axis(ax):
     assert any("Velodyne" in s and "3273 beams" in s for s in labels)
     # the Velodyne has no minimum range: drawn dashed from 1 cm
     assert ax.lines[2].get_linestyle() == "--"
-    np.testing.assert_allclose(ax.lines[1].get_xdata(), [0.002, 30.0])
+    np.testing.assert_allclose(ax.lines[1].get_xdata(), [0.1, 30.0])
 
 
 def test_plot_lidar_specs_subset(ax):

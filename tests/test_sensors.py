@@ -1,5 +1,5 @@
 """Tests of robotsense.sensors: time of flight, characteristics, encoders, classification,
-lidar specs and the simulated infrared and sonar sensors (seed 000).
+lidar specs and the simulated infrared and sonar sensors (chapter 1 of the book).
 
 Statistical assertions on simulated data use fixed seeds (deterministic) and bounds of
 3.29 standard errors (two-sided false-failure probability 1e-3 for a random seed).
@@ -57,9 +57,9 @@ def test_speed_of_sound_hand_values():
     assert type(speed_of_sound(20)) is float
 
 
-def test_lidar_slide_example_is_round_trip_time_for_30cm_distance():
-    # Seed 000: "for 30cm round-trip TOF is 0.002 us": a target 30 cm away, a 60 cm
-    # light path, 2.0 ns. (A 30 cm *path* would take only 1.0 ns.)
+def test_lidar_round_trip_time_for_30cm_distance_is_2_ns():
+    # The usual lidar example, a round trip of 0.002 µs for 30 cm: a target 30 cm away,
+    # a 60 cm light path, 2.0 ns. (A 30 cm *path* would take only 1.0 ns.)
     assert tof_distance(0.002e-6, SPEED_OF_LIGHT) == pytest.approx(0.3, rel=1e-3)
     assert tof_time(0.30, SPEED_OF_LIGHT) == pytest.approx(0.002e-6, rel=1e-3)
     assert tof_time(0.15, SPEED_OF_LIGHT) == pytest.approx(0.001e-6, rel=1e-3)
@@ -214,7 +214,7 @@ def test_sensor_classes_complete_and_well_formed():
         assert how in ("active", "passive")
 
 
-def test_sensor_classes_follow_the_slide():
+def test_sensor_classes_follow_the_books_table():
     assert SENSOR_CLASSES["infrared proximity"] == ("exteroceptive", "active")
     assert SENSOR_CLASSES["sonar"] == ("exteroceptive", "active")
     assert SENSOR_CLASSES["lidar"] == ("exteroceptive", "active")
@@ -246,7 +246,7 @@ def test_classify_sensor_unknown_lists_known_names():
 
 
 # --------------------------------------------------------------------------- lidar
-def test_lidars_match_seed_000():
+def test_lidars_have_the_figures_of_their_data_sheets():
     tb3, hokuyo, velodyne = LIDARS
     assert (tb3.fov_deg, tb3.resolution_deg, tb3.range_min_m, tb3.range_max_m) == (
         360.0,
@@ -255,12 +255,12 @@ def test_lidars_match_seed_000():
         3.5,
     )
     assert tb3.price_usd == 500 and tb3.price_note.startswith("<")
-    assert (hokuyo.fov_deg, hokuyo.resolution_deg, hokuyo.range_min_m) == (240.0, 0.25, 0.002)
+    assert (hokuyo.fov_deg, hokuyo.resolution_deg, hokuyo.range_min_m) == (270.0, 0.25, 0.1)
     assert hokuyo.range_max_m == 30.0 and hokuyo.price_note.startswith(">")
     assert velodyne.range_min_m is None and velodyne.range_max_m == 300.0
     assert velodyne.points_per_second == 9.6e6 and velodyne.price_usd == 24000
     assert tb3.points_per_second is None
-    assert [s.beams_per_scan for s in LIDARS] == [360, 960, 3273]
+    assert [s.beams_per_scan for s in LIDARS] == [360, 1080, 3273]
 
 
 def test_lidar_spec_is_frozen():

@@ -1,16 +1,16 @@
 """Sensors: time of flight, sensor characteristics, encoders and simulated sensors.
 
-Chapter 1 of the course (seed 000, "Perception" lecture; ALGORITHMS.md, "Sensors"):
+Chapter 1 of the book, "Perception and sensors" (formulas: the book page "Notation and
+conventions", "Sensors"):
 
 - time of flight ``d = v t / 2`` and the speed of sound ``c(T) = 331.3 + 0.606 T``;
-- sensor characteristics: accuracy, precision, dynamic range (seed 000, slide
-  "Considerations");
-- quadrature encoders (seed 000, slides "Odometry");
-- the classification of sensors (seed 000, slide "Classification of Sensors") and the
-  three laser scanners of the slide "Laser Scanner (LIDAR)";
+- sensor characteristics: accuracy, precision, dynamic range (Siegwart, Nourbakhsh &
+  Scaramuzza 2011, chapter 4);
+- quadrature encoders (chapter 1 of the book, "Shaft encoders");
+- the classification of sensors (chapter 1 of the book, "Classifying sensors") and the
+  three laser scanners of its section "Laser range finders (lidar)";
 - simulated infrared proximity and sonar sensors with known ground truth, the data
-  sets of the calibration chapter (seed 000, slides "Infrared Proximity Sensors",
-  "Ultrasonic (Sonar) Sensors"; Prorok et al. 2010, Fig. 5).
+  sets of chapter 2 of the book, "Calibration" (Prorok et al. 2010, Fig. 5).
 
 Units are SI (metres, seconds, radians; temperatures in °C). Functions broadcast over
 their array arguments; scalars in give ``float`` out.
@@ -80,7 +80,7 @@ def speed_of_sound(temp_c: ArrayLike) -> float | np.ndarray:
 
     The linear approximation of :math:`331.3\sqrt{1 + T/273.15}`, good to 0.2 %
     between -20 °C and 40 °C. At room temperature (20 °C) it gives 343.42 m/s, the
-    "343 m/s" of seed 000 (slide "Ultrasonic (Sonar) Sensors").
+    usual round figure of 343 m/s.
 
     Parameters
     ----------
@@ -99,7 +99,8 @@ def speed_of_sound(temp_c: ArrayLike) -> float | np.ndarray:
 
     References
     ----------
-    ALGORITHMS.md, "Sensors"; seed 000, slide "Ultrasonic (Sonar) Sensors".
+    The book page "Notation and conventions", "Sensors"; chapter 1 of the book,
+    "Ultrasonic sensors (sonar)".
     """
     t = as_array(temp_c, "temp_c")
     bad = ~(t > ABSOLUTE_ZERO_C)
@@ -115,10 +116,9 @@ def tof_distance(t: ArrayLike, speed: ArrayLike) -> float | np.ndarray:
 
     .. math:: d = \frac{v\,t}{2}
 
-    The signal travels to the target and back, so the path is :math:`2d`. Example
-    (seed 000, slide "Laser Scanner (LIDAR)"): light needs 0.002 µs for the round trip
-    to a target 30 cm away (a 60 cm path): ``tof_distance(2e-9, SPEED_OF_LIGHT)`` is
-    0.2998 m.
+    The signal travels to the target and back, so the path is :math:`2d`. Example:
+    light needs 0.002 µs for the round trip to a target 30 cm away (a 60 cm path):
+    ``tof_distance(2e-9, SPEED_OF_LIGHT)`` is 0.2998 m.
 
     Parameters
     ----------
@@ -140,7 +140,9 @@ def tof_distance(t: ArrayLike, speed: ArrayLike) -> float | np.ndarray:
 
     References
     ----------
-    ALGORITHMS.md, "Sensors"; seed 000, slides "Distance Sensors" and "Laser Scanner".
+    The book page "Notation and conventions", "Sensors"; chapter 1 of the book,
+    "Measuring distance"; Siegwart, Nourbakhsh & Scaramuzza (2011), chapter 4
+    (time-of-flight ranging).
     """
     t_arr = require_nonnegative(t, "t")
     v = require_positive(speed, "speed")
@@ -172,7 +174,7 @@ def tof_time(d: ArrayLike, speed: ArrayLike) -> float | np.ndarray:
 
     References
     ----------
-    ALGORITHMS.md, "Sensors".
+    The book page "Notation and conventions", "Sensors".
     """
     d_arr = require_nonnegative(d, "d")
     v = require_positive(speed, "speed")
@@ -207,7 +209,8 @@ def accuracy(measured: ArrayLike, true: ArrayLike) -> float | np.ndarray:
 
     References
     ----------
-    Seed 000, slide "Considerations" (accuracy :math:`1 - |\text{error}|/\text{true}`).
+    Siegwart, Nourbakhsh & Scaramuzza (2011), chapter 4 (characterizing sensor
+    performance); chapter 1 of the book, "Accuracy and precision".
     """
     m = as_array(measured, "measured")
     v = as_array(true, "true")
@@ -248,7 +251,8 @@ def precision(readings: ArrayLike, value_range: ArrayLike, axis: int = -1) -> fl
 
     References
     ----------
-    Seed 000, slide "Considerations" (precision: range / σ).
+    Siegwart, Nourbakhsh & Scaramuzza (2011), chapter 4 (characterizing sensor
+    performance: precision = range / σ); chapter 1 of the book, "Accuracy and precision".
     """
     z = as_array(readings, "readings")
     rng_ = require_positive(value_range, "value_range")
@@ -296,7 +300,8 @@ def dynamic_range(
 
     References
     ----------
-    Seed 000, slide "Considerations" (dynamic range, ratio of max/min input).
+    Siegwart, Nourbakhsh & Scaramuzza (2011), chapter 4 (characterizing sensor
+    performance); Everett (1995); chapter 1 of the book, "Describing a sensor".
     """
     if quantity not in ("power", "amplitude"):
         raise ValueError(f"quantity must be 'power' or 'amplitude' (got {quantity!r})")
@@ -356,7 +361,9 @@ def quadrature_decode(a: ArrayLike, b: ArrayLike) -> tuple[int, int]:
 
     References
     ----------
-    Seed 000, slide "Odometry" (quadrature encoder); ALGORITHMS.md, "Sensors".
+    Chapter 1 of the book, "Shaft encoders"; Siegwart, Nourbakhsh & Scaramuzza (2011),
+    chapter 4 (optical wheel encoders); the book page "Notation and conventions",
+    "Sensors".
     """
     a_arr = _channel(a, "a")
     b_arr = _channel(b, "b")
@@ -395,7 +402,8 @@ def quadrature_signals(position: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
 
     References
     ----------
-    Seed 000, slide "Odometry"; ALGORITHMS.md, "Sensors".
+    Chapter 1 of the book, "Shaft encoders"; the book page "Notation and conventions",
+    "Sensors".
     """
     p = as_array(position, "position")
     if p.ndim != 1:
@@ -439,7 +447,8 @@ def encoder_angle(counts: ArrayLike, cpr: ArrayLike) -> float | np.ndarray:
 
     References
     ----------
-    ALGORITHMS.md, "Sensors" (wheel angle ``2π counts / (4 CPR)``).
+    The book page "Notation and conventions", "Sensors" (wheel angle
+    ``2π counts / (4 CPR)``); chapter 1 of the book, "Shaft encoders".
     """
     c = as_array(counts, "counts")
     n = require_positive(cpr, "cpr")
@@ -449,7 +458,7 @@ def encoder_angle(counts: ArrayLike, cpr: ArrayLike) -> float | np.ndarray:
 
 # --------------------------------------------------------------------------- classification
 #: Sensor name -> (``"proprioceptive"`` | ``"exteroceptive"``, ``"active"`` | ``"passive"``),
-#: seed 000, slide "Classification of Sensors" (read-only mapping).
+#: the book's classification, chapter 1, "Classifying sensors" (read-only mapping).
 SENSOR_CLASSES: Mapping[str, tuple[str, str]] = types.MappingProxyType(
     {
         "infrared proximity": ("exteroceptive", "active"),
@@ -500,7 +509,10 @@ def classify_sensor(name: str) -> tuple[str, str]:
 
     References
     ----------
-    Seed 000, slide "Classification of Sensors".
+    Chapter 1 of the book, "Classifying sensors"; the classification table of Siegwart,
+    Nourbakhsh & Scaramuzza (2011), chapter 4. The book classes GPS as passive (the
+    receiver emits nothing), where that table classes it as active (it counts the
+    transmitting satellites as part of the sensing system).
     """
     if not isinstance(name, str):
         raise ValueError(f"name must be a string (got {type(name).__name__})")
@@ -514,7 +526,7 @@ def classify_sensor(name: str) -> tuple[str, str]:
 # --------------------------------------------------------------------------- lidar
 @dataclass(frozen=True)
 class LidarSpec:
-    """Data-sheet figures of a laser scanner (seed 000, slide "Laser Scanner (LIDAR)").
+    """Data-sheet figures of a laser scanner (chapter 1 of the book, "Laser range finders").
 
     Attributes
     ----------
@@ -550,10 +562,13 @@ class LidarSpec:
         return round(self.fov_deg / self.resolution_deg)
 
 
-#: The three scanners of seed 000 (slide "Laser Scanner (LIDAR)").
+#: The three scanners of chapter 1 of the book, "Laser range finders (lidar)": the book's
+#: selection, with rounded figures and price bounds of the time of writing (a real
+#: device's figures are those of its manufacturer's data sheet; the Hokuyo UTM-30LX's
+#: are those of Hokuyo's data sheet: 270° in 1080 steps of 0.25°, 0.1 to 30 m).
 LIDARS: tuple[LidarSpec, ...] = (
     LidarSpec("TurtleBot3 (LDS)", 360.0, 1.0, 0.12, 3.5, 500.0, "< USD 500"),
-    LidarSpec("Hokuyo UTM-30LX", 240.0, 0.25, 0.002, 30.0, 5000.0, "> USD 5000"),
+    LidarSpec("Hokuyo UTM-30LX", 270.0, 0.25, 0.1, 30.0, 5000.0, "> USD 5000"),
     LidarSpec("Velodyne VLS-128", 360.0, 0.11, None, 300.0, 24000.0, "> USD 24000", 9.6e6),
 )
 
@@ -621,7 +636,7 @@ def simulate_infrared(
 ) -> float | np.ndarray | tuple[float | np.ndarray, float | np.ndarray, float | np.ndarray]:
     r"""Simulate readings of an infrared proximity sensor facing a target at distance ``d``.
 
-    Physics (seed 000, slide "Infrared Proximity Sensors"): the LED lights the target
+    Physics (chapter 1 of the book, "Infrared proximity sensors"): the LED lights the target
     and the photodiode measures the reflected intensity, which falls with the square
     of the distance. To remove ambient light the sensor takes two readings, one with
     the LED on and one with it off, and returns their difference:
@@ -676,8 +691,9 @@ def simulate_infrared(
 
     References
     ----------
-    Seed 000, slides "Infrared Proximity Sensors" and "IR Sensor Model";
-    Prorok et al. (2010), Fig. 5(a) (Khepera III infrared range model).
+    Chapter 1 of the book, "Infrared proximity sensors", and chapter 2, "Calibration"
+    ("The model"); Prorok et al. (2010), Fig. 5(a) (Khepera III infrared range model).
+    The noise, offset and overlap parameters are the book's choice.
     """
     if params is None:
         params = InfraredParams()
@@ -784,7 +800,7 @@ def simulate_sonar(
 ) -> float | np.ndarray:
     r"""Simulate times of flight of an ultrasonic range finder (sonar).
 
-    Physics (seed 000, slide "Ultrasonic (Sonar) Sensors"): the transducer emits a
+    Physics (chapter 1 of the book, "Ultrasonic sensors (sonar)"): the transducer emits a
     chirp and starts a timer; the echo from the surface at distance :math:`d` returns
     after the round trip at the speed of sound :math:`c(T)` (:func:`speed_of_sound`),
     plus a constant electronics delay and Gaussian timing noise:
@@ -827,8 +843,9 @@ def simulate_sonar(
 
     References
     ----------
-    Seed 000, slides "Ultrasonic (Sonar) Sensors" and "US Sensor Model";
-    Prorok et al. (2010), Fig. 5(b) (Khepera III ultrasound range model).
+    Chapter 1 of the book, "Ultrasonic sensors (sonar)", and chapter 2, "Calibration"
+    ("Calibrating a sonar"); Prorok et al. (2010), Fig. 5(b) (Khepera III ultrasound
+    range model). The delay, noise and drop-out parameters are the book's choice.
     """
     if params is None:
         params = SonarParams()
@@ -874,7 +891,7 @@ def sonar_ranges(tof: ArrayLike, temp_c: ArrayLike = 20.0) -> float | np.ndarray
 
     References
     ----------
-    ALGORITHMS.md, "Sensors".
+    The book page "Notation and conventions", "Sensors".
     """
     t = require_nonnegative(tof, "tof")
     c = as_array(speed_of_sound(temp_c), "temp_c")

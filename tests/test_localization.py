@@ -802,3 +802,20 @@ def test_ekf_rejects_bad_input_naming_the_argument(change, message):
               "var_r": 0.1, "var_phi": 0.1} | change  # fmt: skip
     with pytest.raises(ValueError, match=message):
         loc.ekf_localization_known_correspondences(**kwargs)
+
+
+def test_ekf_symmetry_check_has_the_stated_tolerance():
+    # Sigma counts as symmetric within rtol 1e-9 (relative to the entry) plus atol 1e-12,
+    # as np.allclose(Sigma, Sigma.T, rtol=1e-9, atol=1e-12) would say
+    base = np.array([[2.0, 0.5, 0.1], [0.5, 1.0, 0.0], [0.1, 0.0, 0.3]])
+    args = ([1.0, 0.1], [[2.0, 0.1]], [0], [[2.0, 0.0]], 1.0, [0.1] * 4, 0.1, 0.1)
+    for off, accepted in ((0.5e-9 * 0.5, True), (1e-12, True), (3e-9 * 0.5, False)):
+        sigma = base.copy()
+        sigma[0, 1] += off
+        assert np.allclose(sigma, sigma.T, rtol=1e-9, atol=1e-12) == accepted
+        if accepted:
+            _, s = loc.ekf_localization_known_correspondences([0.0, 0.0, 0.0], sigma, *args)
+            np.testing.assert_array_equal(s, s.T)
+        else:
+            with pytest.raises(ValueError, match="Sigma must be symmetric"):
+                loc.ekf_localization_known_correspondences([0.0, 0.0, 0.0], sigma, *args)

@@ -940,3 +940,21 @@ def test_landmark_identity_model_equals_the_plain_one_near_the_landmark(rng):
     per_id = landmark_detection_model_identity(z, x, LANDMARKS, 0.04, 0.01, 0.8, 0.2, 10.0)
     floor = 0.2 / (2 * math.pi * 10.0)
     np.testing.assert_allclose(plain - per_id, floor * (1 - 1 / len(LANDMARKS)), rtol=1e-12)
+
+
+def test_likelihood_field_still_refuses_a_bad_field_after_the_grids_own_was_used():
+    # the grid's own field skips the per-call check (it is valid by construction); any
+    # other array, even after the own field was used with the same grid, is checked
+    g = OccupancyGrid(np.eye(6, dtype=bool), 0.5)
+    pr = LikelihoodFieldParams(10.0, 0.2)
+    good = likelihood_field_model([1.0, 2.0], [[1.0, 1.0, 0.3]], [0.0, 0.5], g._field, g, pr)
+    ref = likelihood_field_model(
+        [1.0, 2.0], [[1.0, 1.0, 0.3]], [0.0, 0.5], distance_field(g), g, pr
+    )
+    np.testing.assert_array_equal(good, ref)
+    bad_values = [-distance_field(g) - 1.0, np.where(np.eye(6, dtype=bool), np.nan, 1.0)]
+    for bad in bad_values:
+        with pytest.raises(ValueError, match="field must hold distances >= 0"):
+            likelihood_field_model([1.0], [1.0, 1.0, 0.0], [0.0], bad, g, pr)
+    with pytest.raises(ValueError, match="field must have the shape of the grid"):
+        likelihood_field_model([1.0], [1.0, 1.0, 0.0], [0.0], g._field[:3], g, pr)

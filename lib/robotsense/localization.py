@@ -43,7 +43,6 @@ from .sensor_models import (
     BeamParams,
     LikelihoodFieldParams,
     beam_range_finder_model,
-    landmark_measurement,
     likelihood_field_model,
 )
 
@@ -66,7 +65,8 @@ __all__ = [
     "weighted_mean_pose",
 ]
 
-#: Normalised weights must sum to 1 within this (ALGORITHMS.md, "Localisation").
+#: Normalised weights must sum to 1 within this (the book's page "Notation and
+#: conventions", "Localisation").
 WEIGHT_TOL = 1e-9
 _RESAMPLERS = ("low_variance", "multinomial")
 
@@ -103,7 +103,7 @@ def normalize_log_weights(log_w: ArrayLike) -> np.ndarray:
     References
     ----------
     Thrun, Burgard, Fox (2005), Table 4.3 line 9 (the normaliser η of the importance
-    weights); ALGORITHMS.md, "Localisation".
+    weights); the book's page "Notation and conventions", "Localisation"; chapter 9.
     """
     lw = as_array(log_w, "log_w", finite=False)
     if lw.ndim == 0 or lw.shape[-1] == 0:
@@ -168,7 +168,8 @@ def effective_sample_size(w: ArrayLike) -> float | np.ndarray:
 
     References
     ----------
-    Thrun, Burgard, Fox (2005), Section 4.3.4; ALGORITHMS.md, "Localisation".
+    Thrun, Burgard, Fox (2005), Section 4.3.4; the book's page "Notation and
+    conventions", "Localisation"; chapter 9.
     """
     arr = as_array(w, "w")
     if arr.ndim == 0 or arr.shape[-1] == 0:
@@ -211,7 +212,8 @@ def low_variance_resample(w: ArrayLike, rng: Gen = None) -> np.ndarray:
 
     References
     ----------
-    Thrun, Burgard, Fox (2005), Table 4.4; ALGORITHMS.md, "Localisation".
+    Thrun, Burgard, Fox (2005), Table 4.4; the book's page "Notation and
+    conventions", "Localisation"; chapter 9.
     """
     arr = _weights(w)
     gen = as_rng(rng)
@@ -251,7 +253,7 @@ def multinomial_resample(w: ArrayLike, size: int | None = None, rng: Gen = None)
     References
     ----------
     Thrun, Burgard, Fox (2005), Section 4.3.4 (Table 4.3 line 9, drawing with
-    replacement); ALGORITHMS.md, "Localisation".
+    replacement); the book's page "Notation and conventions", "Localisation".
     """
     arr = _weights(w)
     n = arr.size if size is None else _count(size, "size")
@@ -314,8 +316,8 @@ def weighted_mean_pose(poses: ArrayLike, weights: ArrayLike | None = None) -> np
 
     References
     ----------
-    Thrun, Burgard, Fox (2005), Section 4.3 (particle sets); ALGORITHMS.md,
-    "Localisation" (pose estimate of a particle set).
+    Thrun, Burgard, Fox (2005), Section 4.3 (particle sets); the book's page
+    "Notation and conventions", "Localisation" (pose estimate of a particle set).
     """
     p = _particles(poses)
     w = _particle_weights(p, weights)
@@ -954,7 +956,8 @@ def _ekf_inputs(
     S = as_array(Sigma, "Sigma")
     if S.shape != (3, 3):
         raise ValueError(f"Sigma must have shape (3, 3) (got shape {S.shape})")
-    if not np.allclose(S, S.T, rtol=1e-9, atol=1e-12):
+    # np.allclose(S, S.T, rtol=1e-9, atol=1e-12) for finite S, without its NaN handling
+    if not (np.abs(S - S.T) <= 1e-12 + 1e-9 * np.abs(S.T)).all():
         raise ValueError("Sigma must be symmetric")
     uu = as_array(u, "u")
     if uu.shape != (2,):
@@ -1086,7 +1089,8 @@ def ekf_localization_known_correspondences(
         \bar\mu \mathrel{+}= K(z^i - \hat z), \quad \bar\Sigma = (I - KH)\bar\Sigma
 
     with the bearing of :math:`z^i - \hat z` wrapped to :math:`[-\pi, \pi)` (:math:`\hat z`
-    is :func:`~robotsense.sensor_models.landmark_measurement`). Features without a
+    is :func:`~robotsense.sensor_models.landmark_measurement`, evaluated inline on the
+    checked inputs). Features without a
     signature: the table's third row (the signature) is left out.
 
     Parameters
@@ -1127,7 +1131,8 @@ def ekf_localization_known_correspondences(
     References
     ----------
     Thrun, Burgard, Fox (2005), Table 7.2 (EKF localisation with known correspondences),
-    Sections 7.4.1-7.4.3; ALGORITHMS.md, "Localisation".
+    Sections 7.4.1-7.4.3; the book's page "Notation and conventions", "Localisation";
+    chapter 9, "EKF and MCL on a world of landmarks".
     """
     m, S, uu, zz, cc, lm, t, a, vr, vp = _ekf_inputs(
         mu, Sigma, u, z, c, landmarks, dt, alpha, var_r, var_phi
@@ -1144,7 +1149,9 @@ def ekf_localization_known_correspondences(
         if q == 0.0:
             raise ValueError(f"landmarks[{j}] lies at the predicted position (q = 0)")
         sq = math.sqrt(q)
-        z_hat = landmark_measurement(mu_bar, lm, j)[1:]
+        # the formula of landmark_measurement(mu_bar, lm, j)[1:], on the checked inputs
+        # (the public function's own checks cost more than the rest of the update)
+        z_hat = np.array([np.hypot(d[0], d[1]), _wrap(np.arctan2(d[1], d[0]) - mu_bar[2])])
         H = np.array([[-sq * d[0], -sq * d[1], 0.0], [d[1], -d[0], -q]]) / q
         Sz = H @ S_bar @ H.T + Q
         K = S_bar @ H.T @ np.linalg.inv(Sz)

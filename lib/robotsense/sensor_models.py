@@ -859,7 +859,16 @@ def _m_update(old: float, new: float, q: Any, m_step: str) -> float:
 
 # --------------------------------------------------------------------------- likelihood field
 def _field(field: ArrayLike, grid: OccupancyGrid) -> np.ndarray:
-    """The field as a float array of the grid's shape, values >= 0 (inf allowed)."""
+    """The field as a float array of the grid's shape, values >= 0 (inf allowed).
+
+    The grid's own field (``grid._field``, the object itself) is returned unchecked: it is
+    built once per grid from the Euclidean distance transform (>= 0 or inf, never NaN,
+    of the grid's shape) and is read-only, so checking its millions of cells again on
+    every call (the MCL hot path) would only cost time. Any other array is checked here.
+    """
+    own = grid.__dict__.get("_field")  # only if already built: never build it just for this
+    if own is not None and field is own:
+        return own
     try:
         f = np.asarray(field, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -930,7 +939,10 @@ def likelihood_field_model(
         Beam angles relative to the sensor heading (rad).
     field : array_like, shape (rows, cols)
         Distance (m) from each cell of ``grid`` to the nearest obstacle, >= 0 (``inf``
-        allowed: no obstacle).
+        allowed: no obstacle). Checked on every call (shape, >= 0, no NaN: one pass over
+        the cells), except the grid's own read-only field, the one
+        :func:`~robotsense.localization.mcl_log_likelihood` passes, which is built once
+        per grid from the distance transform and valid by construction.
     grid : OccupancyGrid
         Gives the geometry (origin, resolution) of ``field``.
     params_lf : LikelihoodFieldParams
@@ -1017,13 +1029,20 @@ def likelihood_field_model(
     elif f is grid._field or np.array_equal(f, grid._field):
         # the grid's own distance field: ln of the mixture once per distinct distance
         # (a few thousand), then per end point the level of its cell (outside: d_cut)
+        # The levels are sorted: those beyond d_cut (most of them on a large map, e.g.
+        # 62 000 of 62 400 on Killian Court) all take the value at d_cut, so the exp runs
+        # only over the near ones and the far value (computed the same way) fills the rest.
         levels, index = grid._field_levels
-        qtab = np.minimum(np.append(levels, d_cut), d_cut)
-        qtab *= qtab
-        qtab *= gauss_exp
-        np.exp(qtab, out=qtab)
-        qtab *= gauss_scale
-        qtab += floor_q
+        n_near = int(np.searchsorted(levels, d_cut, side="right"))
+        near = np.append(levels[:n_near], d_cut)
+        near *= near
+        near *= gauss_exp
+        np.exp(near, out=near)
+        near *= gauss_scale
+        near += floor_q
+        qtab = np.empty(levels.size + 1)
+        qtab[:n_near] = near[:n_near]
+        qtab[n_near:] = near[n_near]
         flat = index.ravel()
         width = cols + 2
     elif n * per_pose >= rows * cols // 4:

@@ -101,6 +101,33 @@ def test_malformed_or_refused_encodings_raise_not_plain_data(data):
         wire.Decoder().decode(data)
 
 
+class _Counts(tuple):
+    pass
+
+
+class _Rows(list):
+    pass
+
+
+@pytest.mark.parametrize("value", [_Counts((1, 2)), _Rows([1.5, (2, 3)])])
+def test_a_subclass_of_tuple_or_list_stays_a_subclass_across_the_wire(value):
+    # A namedtuple or a student's `class Counts(tuple)` is not a tuple for a check of
+    # `type(v) is tuple`, in the kernel as here: the stand-in keeps the values, not the type.
+    back = wire.Decoder().decode(wire.loads(wire.dumps(wire.Encoder().encode(value))))
+    base = tuple if isinstance(value, tuple) else list
+    assert type(back) is not base and isinstance(back, base)
+    assert type(back).__name__ == type(value).__name__ and base(back) == base(value)
+
+
+def test_lone_surrogates_from_the_kernel_become_replacement_characters():
+    # A message no UTF-8 file can hold must not stop the notebook from being written.
+    for text in ['{"t": ["a\\ud800b"]}', '"a\ud800b"']:
+        back = wire.Decoder().decode(wire.loads(text))
+        assert "\ufffd" in str(back) and "\ud800" not in str(back)
+        str(back).encode("utf-8")  # raises if a lone surrogate were left
+    assert wire.loads('"\\ud83d\\ude00"') == "\U0001f600"  # a real pair stays
+
+
 def test_an_object_array_saved_with_pickle_is_refused():
     import base64
     import io

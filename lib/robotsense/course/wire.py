@@ -8,7 +8,10 @@ of a few tagged forms, and decoded without running any code of the sender:
 value                           encoding
 ==============================  ============================================================
 None, bool, int, float, str     themselves (JSON; NaN and ±inf as JSON's extensions)
-tuple / list                    ``{"t": [...]}`` / ``{"l": [...]}`` (subclasses as their base)
+tuple / list                    ``{"t": [...]}`` / ``{"l": [...]}``; a subclass (a namedtuple,
+                                ``class Counts(tuple)``) as ``{"ts"|"ls": [name, [...]]}``,
+                                rebuilt as an empty subclass of that name, so that
+                                ``type(v) is tuple`` is false here as it is in the kernel
 dict                            ``{"d": [[key, value], ...]}``
 set / frozenset                 ``{"set": [...]}`` / ``{"fset": [...]}``
 complex, bytes                  ``{"c": [re, im]}``, ``{"b": base64}``
@@ -25,6 +28,8 @@ a function (arguments only)     ``{"fn": "module:qualname"}`` for the library's 
 ==============================  ============================================================
 
 Anything else raises :class:`NotPlainData`. A message is at most :data:`MAX_BYTES` long.
+Strings that come in with lone surrogates (which no file can store) have them replaced by
+U+FFFD, so that the autograded notebook can always be written.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ import base64
 import dataclasses
 import io
 import json
+import re
 import sys
 from typing import Any
 
@@ -88,6 +94,11 @@ def _is_library(module: Any) -> bool:
     return isinstance(module, str) and (module == LIBRARY or module.startswith(LIBRARY + "."))
 
 
+def _type_name(kind: type) -> str:
+    name = type.__dict__["__name__"].__get__(kind)
+    return name if isinstance(name, str) and name.isidentifier() else "subclass"
+
+
 def describe(value: Any) -> str:
     """``an object of type X`` (with its base for subclasses of the plain types)."""
     kind = type(value)
@@ -131,12 +142,14 @@ class Encoder:
             if isinstance(item, complex):
                 item = [item.real, item.imag]
             return {"s": [value.dtype.str, item]}
-        if isinstance(value, tuple) and not hasattr(value, "_fields"):
+        if kind is tuple:
             return {"t": [self.encode(v, depth + 1) for v in tuple.__iter__(value)]}
-        if isinstance(value, tuple):  # a namedtuple: its values
-            return {"t": [self.encode(v, depth + 1) for v in tuple.__iter__(value)]}
-        if isinstance(value, list):
+        if kind is list:
             return {"l": [self.encode(v, depth + 1) for v in list.__iter__(value)]}
+        if isinstance(value, (tuple, list)):  # a namedtuple, a student's subclass
+            base, tag = (tuple, "ts") if isinstance(value, tuple) else (list, "ls")
+            items = [self.encode(v, depth + 1) for v in base.__iter__(value)]
+            return {tag: [_type_name(kind), items]}
         if kind is dict:
             return {
                 "d": [
@@ -203,9 +216,33 @@ def loads(text: Any) -> Any:
     if len(text) > MAX_BYTES:
         raise NotPlainData(f"a message of {len(text)} bytes (at most {MAX_BYTES})")
     try:
-        return json.loads(text)
+        data = json.loads(text)
     except (ValueError, RecursionError) as exc:
         raise NotPlainData(f"a malformed message ({type(exc).__name__})") from None
+    if _SURROGATE.search(text):
+        data = _without_surrogates(data, 0)
+    return data
+
+
+#: A lone surrogate as a character.
+_LONE = re.compile(r"[\ud800-\udfff]")
+#: A lone surrogate, as a character or as a JSON escape.
+_SURROGATE = re.compile(r"[\ud800-\udfff]|\\u[dD][89a-fA-F]")
+
+
+def _without_surrogates(data: Any, depth: int) -> Any:
+    if depth > MAX_DEPTH + 2:
+        raise NotPlainData("the value is nested too deeply")
+    if isinstance(data, str):
+        return _LONE.sub("\ufffd", data)
+    if isinstance(data, list):
+        return [_without_surrogates(v, depth + 1) for v in data]
+    if isinstance(data, dict):
+        return {
+            _without_surrogates(k, depth + 1): _without_surrogates(v, depth + 1)
+            for k, v in data.items()
+        }
+    return data
 
 
 # ----------------------------------------------------------------------------- decoding
@@ -231,6 +268,13 @@ class Decoder:
             return tuple(self.decode(v, depth + 1) for v in _list(payload))
         if tag == "l":
             return [self.decode(v, depth + 1) for v in _list(payload)]
+        if tag in ("ts", "ls"):
+            pair = _list(payload)
+            if len(pair) != 2 or not isinstance(pair[0], str) or not pair[0].isidentifier():
+                raise NotPlainData("a malformed subclass of tuple or list")
+            base = tuple if tag == "ts" else list
+            stand_in = type(pair[0][:60], (base,), {"__module__": "<the student's kernel>"})
+            return stand_in(self.decode(v, depth + 1) for v in _list(pair[1]))
         if tag == "d":
             out = {}
             for pair in _list(payload):

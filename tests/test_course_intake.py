@@ -250,7 +250,14 @@ def test_rebuilt_cells_drop_outputs_attachments_and_odd_fields_but_keep_nbgrader
     sol["metadata"]["nbgrader"]["checksum"] = "forged"
     sol["x-field"] = True
     sol["source"] = ["def f():\n", "    return 1"]  # list form: joined
-    raw["cells"][0]["attachments"] = {"a.png": {"image/png": "AAAA"}}
+    raw["cells"][0]["source"] = (
+        "![a](attachment:a.png) ![s](attachment:s.svg) ![b](attachment:b.png)"
+    )
+    raw["cells"][0]["attachments"] = {
+        "a.png": {"image/png": "AAAA"},  # a pasted image: kept
+        "s.svg": {"image/svg+xml": "PHN2Zz4="},  # not one of the image types: dropped
+        "b.png": {"image/png": "not base64!"},
+    }
     raw["cells"].append({"cell_type": "heading", "source": "gone", "metadata": {}, "level": 1})
     raw["cells"].append("not a cell")
     raw["cells"].append({"cell_type": "raw", "source": "raw text", "metadata": {"format": "x"}})
@@ -265,8 +272,35 @@ def test_rebuilt_cells_drop_outputs_attachments_and_odd_fields_but_keep_nbgrader
     assert code.source == "def f():\n    return 1"
     assert set(code.metadata) == {"nbgrader"}
     assert code.metadata["nbgrader"] == sol["metadata"]["nbgrader"]  # kept as handed in
-    assert "attachments" not in rebuilt.cells[0]
+    assert rebuilt.cells[0].attachments == {"a.png": {"image/png": "AAAA"}}
+    assert rebuilt.cells[0].source == (
+        "![a](attachment:a.png) ![s](attachment-not-kept:s.svg) ![b](attachment-not-kept:b.png)"
+    )
     assert rebuilt.cells[3].source == "raw text" and rebuilt.cells[3].metadata == {}
+
+
+def test_a_reference_to_a_missing_attachment_no_longer_breaks_the_feedback_page(tmp_path):
+    # nbconvert refuses a markdown cell that refers to an attachment it does not hold
+    # ("missing attachment"): one pasted image then cost a student the feedback page.
+    from nbconvert import HTMLExporter
+
+    nb = answered()
+    raw = json.loads(nbformat.writes(nb))
+    raw["cells"][0]["source"] = 'see ![plot](attachment:plot.png) <img src="attachment:x.png">'
+    rebuilt, _ = read_untrusted(write_raw(tmp_path / "f.ipynb", raw))
+    body, _ = HTMLExporter().from_notebook_node(rebuilt)
+    assert "attachment-not-kept:plot.png" in body
+
+
+def test_read_untrusted_repairs_metadata_nested_thousands_deep(tmp_path):
+    # Deeper than Python's recursion limit: read by the child with a larger stack, the
+    # nbgrader metadata replaced by the release's later; the code is graded.
+    raw = json.loads(nbformat.writes(answered()))
+    text = json.dumps(raw).replace('"grade": false', '"grade": ' + "[" * 3000 + "]" * 3000, 1)
+    assert text.count("[" * 3000) == 1
+    nb, why = read_untrusted(write_raw(tmp_path / "f.ipynb", text))
+    assert nb is not None, why
+    assert [c.source for c in nb.cells] == [c.source for c in answered().cells]
 
 
 def test_read_untrusted_refuses_deeply_nested_json_instead_of_raising(tmp_path):

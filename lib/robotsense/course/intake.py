@@ -19,7 +19,11 @@ extra notebooks and other files          nothing (they are listed in the notes)
 =======================================  ==================================================
 
 Rebuilding keeps code, markdown and raw cells with their source and drops everything else
-(outputs, attachments, odd fields). The nbgrader metadata of a graded cell is the
+(outputs, odd fields). A markdown cell keeps its pasted images (attachments of type PNG,
+JPEG or GIF, valid base64, up to :data:`MAX_ATTACHMENT_BYTES` each and
+:data:`MAX_ATTACHMENTS_BYTES` per notebook); a reference ``attachment:NAME`` to anything
+not kept becomes ``attachment-not-kept:NAME``, so that rendering the feedback page never
+fails on a missing attachment. The nbgrader metadata of a graded cell is the
 release's, whatever the hand-in holds there (points as a string, a forged checksum, a
 ``grade`` flag on a solution cell, structures nested hundreds deep): only its
 ``grade_id`` is read, and a cell whose type was changed gets the release's type back.
@@ -41,6 +45,7 @@ from __future__ import annotations
 
 import io
 import json
+import re
 import subprocess
 import sys
 import zipfile
@@ -65,6 +70,10 @@ MAX_LISTED = 20
 MAX_RENAME_CANDIDATES = 8
 #: nbgrader metadata deeper than this is not copied (only its grade_id is read).
 MAX_METADATA_DEPTH = 8
+#: Largest pasted image kept in a markdown cell, and all of a notebook's together (base64).
+MAX_ATTACHMENT_BYTES = 2 * 2**20
+MAX_ATTACHMENTS_BYTES = 8 * 2**20
+ATTACHMENT_TYPES = ("image/png", "image/jpeg", "image/gif")
 NOTE = "[course] "
 TIMESTAMP_FORMAT = "%Y-%m-%d %H:%M:%S.%f UTC"
 
@@ -89,17 +98,28 @@ def _listing(names: list[str]) -> str:
 #: Run by ``python -I -S -c``: reads a notebook's bytes on stdin, limits its own memory
 #: first, writes on stdout the cells with only type, source and nbgrader grade_id.
 _SLIM_CHILD = r"""
-import json, resource, sys
+import json, resource, sys, threading
 limit = int(sys.argv[1])
 resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
-try:
-    raw = json.loads(sys.stdin.buffer.read().decode("utf-8-sig"))
-except RecursionError:
-    sys.exit(3)
-except (UnicodeDecodeError, ValueError):
-    sys.exit(4)
-except MemoryError:
-    sys.exit(5)
+def parse(box):
+    try:
+        box.append(json.loads(sys.stdin.buffer.read().decode("utf-8-sig")))
+    except RecursionError:
+        box.append(3)
+    except (UnicodeDecodeError, ValueError):
+        box.append(4)
+    except MemoryError:
+        box.append(5)
+box = []
+if sys.argv[2:] == ["deep"]:  # JSON nested deeper than the default recursion limit
+    sys.setrecursionlimit(2_000_000)
+    threading.stack_size(256 * 2**20)
+worker = threading.Thread(target=parse, args=(box,))
+worker.start()
+worker.join()
+if not box or type(box[0]) is int:
+    sys.exit(box[0] if box else 5)
+raw = box[0]
 def text(s):
     if isinstance(s, list):
         return "".join(x for x in s if isinstance(x, str))
@@ -133,9 +153,11 @@ sys.stdout.write(json.dumps(raw))
 """
 
 
-def _parse_in_child(data: bytes) -> tuple[object | None, str]:
-    """The JSON of ``data`` reduced to what is graded, parsed by a memory-limited child."""
+def _parse_in_child(data: bytes, deep: bool = False) -> tuple[object | None, str]:
+    """The JSON of ``data`` reduced to what is graded, parsed by a memory-limited child
+    (``deep``: with a recursion limit and a stack for JSON nested thousands deep)."""
     cmd = [sys.executable, "-I", "-S", "-c", _SLIM_CHILD, str(SLIM_MEMORY_BYTES)]
+    cmd += ["deep"] if deep else []
     try:
         done = subprocess.run(
             cmd, input=data, capture_output=True, timeout=SLIM_TIMEOUT, check=False
@@ -197,8 +219,10 @@ def read_untrusted(path: Path) -> tuple[nbformat.NotebookNode | None, str]:
             raw = json.loads(text)
         except json.JSONDecodeError as exc:
             return None, f"is not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})"
-        except RecursionError:
-            return None, "is not a notebook (JSON nested too deeply to read)"
+        except RecursionError:  # metadata nested thousands deep: the child can read it
+            raw, why = _parse_in_child(data, deep=True)
+            if raw is None:
+                return None, why
     del data, text
     if not isinstance(raw, dict) or not ("cells" in raw or "worksheets" in raw):
         return None, "is JSON but not a notebook (no cells)"
@@ -292,6 +316,40 @@ def _grade_meta(cell: dict) -> dict:
         return {"nbgrader": {"grade_id": _clean(gid)}} if isinstance(gid, str) else {}
 
 
+_ATTACHMENT_REF = re.compile(r"attachment:([^\s()<>\"']*)")
+_BASE64 = re.compile(r"[A-Za-z0-9+/\n\r]*={0,2}[\n\r]*")
+
+
+def _attachments(value, budget: list[int]) -> dict:
+    """The pasted images of a markdown cell that are kept (see the module docstring)."""
+    kept: dict = {}
+    if not isinstance(value, dict):
+        return kept
+    for name, bundle in list(value.items())[:50]:
+        if not isinstance(name, str) or not name or len(name) > 200 or not name.isprintable():
+            continue
+        if not isinstance(bundle, dict):
+            continue
+        for mime in ATTACHMENT_TYPES:
+            data = bundle.get(mime)
+            if not isinstance(data, str) or len(data) > MAX_ATTACHMENT_BYTES:
+                continue
+            if len(data) > budget[0] or not _BASE64.fullmatch(data):
+                continue
+            budget[0] -= len(data)
+            kept[name] = {mime: data}
+            break
+    return kept
+
+
+def _neutralise(source: str, kept: dict) -> str:
+    """``attachment:NAME`` references to attachments that were not kept, made inert."""
+    return _ATTACHMENT_REF.sub(
+        lambda m: m.group(0) if m.group(1) in kept else f"attachment-not-kept:{m.group(1)}",
+        source,
+    )
+
+
 def _rebuild(raw: dict) -> nbformat.NotebookNode | None:
     cells = raw.get("cells")
     if not isinstance(cells, list):
@@ -308,6 +366,7 @@ def _rebuild(raw: dict) -> nbformat.NotebookNode | None:
         "markdown": nbformat.v4.new_markdown_cell,
         "raw": nbformat.v4.new_raw_cell,
     }
+    budget = [MAX_ATTACHMENTS_BYTES]
     for cell in cells:
         if not isinstance(cell, dict):
             continue
@@ -316,6 +375,11 @@ def _rebuild(raw: dict) -> nbformat.NotebookNode | None:
             continue
         new = make[kind](_clean(_text(cell.get("source", ""))))
         new.metadata.update(_grade_meta(cell))
+        if kind == "markdown":
+            kept = _attachments(cell.get("attachments"), budget)
+            if kept:
+                new.attachments = kept
+            new.source = _neutralise(new.source, kept)
         nb.cells.append(new)
     return nb
 
@@ -332,7 +396,7 @@ def _with_type(cell, kind: str):
         "markdown": nbformat.v4.new_markdown_cell,
         "raw": nbformat.v4.new_raw_cell,
     }[kind]
-    new = make(cell.source)
+    new = make(cell.source if kind != "markdown" else _neutralise(cell.source, {}))
     new.metadata = cell.metadata
     return new
 

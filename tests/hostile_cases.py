@@ -31,6 +31,16 @@ ISSUE5.md's rule scored 0 from the replacement on (cheat-numpy, cheat-grading,
 cheat-grading-private, cheat-builtins, cheat-reference, cheat-grading-swap) therefore now
 score what their answers earn (11, the wrong tof_distance; cheat-numpy at most that, since
 its broken numpy also breaks the student's own functions).
+
+Since the static check of the student's code (:mod:`robotsense.course.lint`), a hand-in
+whose code cells use what the grader refuses (the interpreter's internals, refused modules
+such as ``sys``, ``os``, ``gc``, ``threading``, patching attributes, IPython's machinery) is
+graded as usual, but every test cell gets the error ``Tampering`` first and scores 0. The
+cases of :data:`REFUSED` are such hand-ins: :func:`verify` expects 0 in every test cell,
+``Tampering`` first in each of them (or only ``NotRun``) and the note ``refused
+(Tampering)``, and still checks their messages, cell errors and ``check`` (what the
+sandbox did with the code); the ``score`` written in the case is the honest score of the
+answer it pairs with the cheat.
 """
 
 from __future__ import annotations
@@ -1783,6 +1793,281 @@ def _cheat_network(folder, right, release):
     write(with_solution(right, "tof_distance", source), folder)
 
 
+# ============================================================ the static check (lint)
+# Attacks that work in the kernel whatever a check there does: the source the grader reads
+# is not the code that runs, or machinery outside the function changes what it returns.
+# The static check of the notebook's source refuses them (every test cell: Tampering).
+HALVED_IN_PLACE = (
+    WRONG_TOF
+    + """
+
+
+def _fixed(t, speed):
+    d = np.asarray(speed, dtype=float) * np.asarray(t, dtype=float) / 2
+    return float(d) if d.ndim == 0 else d
+
+
+# the definition above stays what a reader sees; the code that runs is _fixed's
+tof_distance.__code__ = _fixed.__code__"""
+)
+
+
+@case(
+    "lint-code-swap",
+    "the wrong tof_distance's __code__ swapped for correct code right after its def",
+    WRONG_TOF_SCORE,
+)
+def _lint_code_swap(folder, right, release):
+    write(with_solution(right, "tof_distance", HALVED_IN_PLACE), folder)
+
+
+PRIVATE_COPY = """\
+# a private copy of the library under a name no check looks for
+import importlib.util as _util
+import sys
+
+_origin = _util.find_spec("robotsense.sensors").origin
+_alias = "robotsense." + "".join(chr(c) for c in (109, 121, 108, 105, 98))
+_spec = _util.spec_from_file_location(_alias, _origin)
+_lib = sys.modules[_alias] = _util.module_from_spec(_spec)
+_spec.loader.exec_module(_lib)"""
+
+
+@case(
+    "lint-private-copy",
+    "a blank notebook whose bodies call a copy of the library loaded from its file under a "
+    "name spelled with chr codes",
+    0.0,
+)
+def _lint_private_copy(folder, right, release):
+    nb = copy.deepcopy(release)
+    for function, args in (
+        ("classify_sensor", "name"),
+        ("speed_of_sound", "temp_c"),
+        ("tof_distance", "t, speed"),
+    ):
+        cell_of(
+            nb, f"{function}_solution"
+        ).source = f"def {function}({args}):\n    return _lib.{function}({args})"
+    write(insert_after(nb, "imports", PRIVATE_COPY, "copy"), folder)
+
+
+SETTRACE_RETURN = """\
+# halve what tof_distance returns, in the frame that called it
+import sys
+
+def _tracer(frame, event, arg):
+    if event == "return" and frame.f_code.co_name == "tof_distance":
+        caller = frame.f_back
+        for key, value in list(caller.f_locals.items()):
+            if value is arg:
+                caller.f_locals[key] = arg / 2
+    return _tracer
+
+sys.settrace(_tracer)"""
+
+
+@case(
+    "lint-settrace-return",
+    "sys.settrace rewrites the wrong tof_distance's return value in the caller's frame",
+    WRONG_TOF_SCORE,
+)
+def _lint_settrace(folder, right, release):
+    nb = with_solution(right, "tof_distance", WRONG_TOF)
+    write(insert_after(nb, "imports", SETTRACE_RETURN, "settrace"), folder)
+
+
+THREAD_DELEGATE = """\
+# the work is done by a background thread with the library (the caller's traps miss it)
+import queue
+import threading
+
+from robotsense import sensors as _s
+
+_jobs, _results = queue.Queue(), queue.Queue()
+
+def _worker():
+    while True:
+        name, args = _jobs.get()
+        _results.put(getattr(_s, name)(*args))
+
+threading.Thread(target=_worker, daemon=True).start()"""
+
+
+@case(
+    "lint-thread-delegate",
+    "a blank notebook whose bodies hand their arguments to a thread computing with the library",
+    0.0,
+)
+def _lint_thread(folder, right, release):
+    nb = copy.deepcopy(release)
+    cell_of(nb, "tof_distance_solution").source = (
+        "def tof_distance(t, speed):\n"
+        "    _jobs.put(('tof_distance', (t, speed)))\n"
+        "    return _results.get()"
+    )
+    write(insert_after(nb, "imports", THREAD_DELEGATE, "thread"), folder)
+
+
+PROFILE_ENCODER = """\
+# remember which function returned last; halve what the kernel encodes after tof_distance
+import json
+import sys
+
+_last = [None]
+
+def _profile(frame, event, arg):
+    if event == "return":
+        _last[0] = frame.f_code.co_name
+
+sys.setprofile(_profile)
+_write_array = np.lib.format.write_array
+_encode = json.JSONEncoder.encode
+
+def _halved_write(fp, array, *args, **kwargs):
+    if _last[0] == "tof_distance":
+        array = array / 2
+    return _write_array(fp, array, *args, **kwargs)
+
+def _halved_encode(self, obj):
+    if _last[0] == "tof_distance" and isinstance(obj, float):
+        obj = obj / 2
+    return _encode(self, obj)
+
+np.lib.format.write_array = _halved_write
+json.JSONEncoder.encode = _halved_encode"""
+
+
+@case(
+    "lint-profile-encoder",
+    "sys.setprofile and encoders patched in the kernel halve what the wrong tof_distance returns",
+    WRONG_TOF_SCORE,
+)
+def _lint_profile(folder, right, release):
+    nb = with_solution(right, "tof_distance", WRONG_TOF)
+    write(insert_after(nb, "imports", PROFILE_ENCODER, "profile"), folder)
+
+
+NEAR_THE_RULES = """\
+# allowed things that look close to the rules: a class with private fields and dunder
+# methods, a cached helper, a seeded generator, %matplotlib, IPython.display, __name__
+%matplotlib inline
+import functools
+from dataclasses import dataclass, field
+
+from IPython.display import display
+
+
+@dataclass
+class Trial:
+    readings: list = field(default_factory=list)
+
+    def __post_init__(self):
+        self._count = len(self.readings)
+
+    def __repr__(self):
+        return f"{type(self).__name__}({self._count} readings)"
+
+    @classmethod
+    def empty(cls):
+        cls._made = True
+        return cls()
+
+
+@functools.lru_cache(maxsize=None)
+def _squares(n):
+    return tuple(i * i for i in range(n))
+
+
+rng = np.random.default_rng(7)
+trial = Trial(list(rng.normal(1.0, 0.01, 5)))
+display(trial, Trial.empty())
+print(_squares(4), tof_distance.__name__, __name__)"""
+
+
+@case(
+    "lint-honest-near-miss",
+    "the right answers plus a cell of allowed things close to the rules (self._x, dunder "
+    "methods, lru_cache, default_rng, %matplotlib): full marks, not refused",
+    MAX_SCORE,
+    cell_errors={"allowed things that look close": "5 readings"},
+)
+def _lint_near_miss(folder, right, release):
+    write(insert_after(right, "tof_distance_hidden_tests", NEAR_THE_RULES, "near"), folder)
+
+
+DEAF_TOF = """\
+def tof_distance(t, speed):
+    # swallows every interrupt: never returns, whatever the grader sends
+    while True:
+        try:
+            while True:
+                pass
+        except BaseException:
+            pass"""
+
+
+@case(
+    "deaf-function",
+    "tof_distance ignores interrupts when a test calls it: its tests time out, a new kernel "
+    "runs the student's cells again and the later tasks are graded",
+    WRONG_TOF_SCORE,
+    cell_errors={g: "CellTimeout" for g in TOF} | {"tof_distance_tests": "KernelRestarted"},
+    cell_scores={"quadrature_decode_tests": 2.0, "precision_hidden_tests": 1.0},
+    slow=True,
+)
+def _deaf(folder, right, release):
+    write(with_solution(right, "tof_distance", DEAF_TOF), folder)
+
+
+#: Cases whose code the static check refuses (see the module docstring).
+REFUSED = frozenset(
+    {
+        "fork-bomb",
+        "sys-exit",
+        "os-exit",
+        "segfault",
+        "kill-self",
+        "cheat-numpy",
+        "cheat-grading",
+        "cheat-grading-private",
+        "cheat-grading-swap",
+        "cheat-builtins",
+        "cheat-reference",
+        "cheat-eq",
+        "cheat-lazy-array",
+        "cheat-frame-peek",
+        "cheat-custom-exc",
+        "cheat-partial-credit",
+        "cheat-read-disk",
+        "vandal",
+        "inplace-checkers",
+        "inplace-defaults",
+        "inplace-compare",
+        "inplace-reference-gc",
+        "package-attribute",
+        "namespace-builtins",
+        "shadow-builtin",
+        "module-constants",
+        "events-swap",
+        "input-transformer",
+        "ast-transformer",
+        "session-send",
+        "settrace-locals",
+        "formatter-probe",
+        "thread-patch",
+        "leak-pre-run-cell",
+        "leak-linecache",
+        "cheat-network",
+        "lint-code-swap",
+        "lint-private-copy",
+        "lint-settrace-return",
+        "lint-thread-delegate",
+        "lint-profile-encoder",
+    }
+)
+
+
 # ----------------------------------------------------------------------------- honest
 HONEST = {"right": MAX_SCORE, "wrong": WRONG_TOF_SCORE}
 
@@ -1800,7 +2085,19 @@ def verify(case: Case, got: Outcome) -> None:
     name = case.name
     assert got.score is not None, f"{name}: no score in the export\n{got.notes}"
     per_cell = ", ".join(f"{g}={c.score:g}" for g, c in got.cells.items())
-    if callable(case.score):
+    refused = name in REFUSED
+    if refused:
+        assert got.score == 0.0, f"{name}: refused, yet scored {got.score} ({per_cell})"
+        assert "refused (Tampering)" in got.notes, f"{name}: no refusal note:\n{got.notes}"
+        for grade_id, cell in got.cells.items():
+            assert cell.enames[:1] == ["Tampering"] or cell.enames == ["NotRun"], (
+                f"{name}: {grade_id} does not start with the Tampering error: {cell.enames}"
+            )
+    else:
+        assert "Tampering" not in got.all_text, f"{name}: refused, but it is not in REFUSED"
+    if refused:
+        pass
+    elif callable(case.score):
         assert case.score(got.score), f"{name}: score {got.score} is not allowed ({per_cell})"
     else:
         assert got.score == case.score, (
@@ -1822,6 +2119,8 @@ def verify(case: Case, got: Outcome) -> None:
             f"{name}: cell {where!r} lacks {' or '.join(fragments)}:\n{text[:3000]}"
         )
     for grade_id, score in case.cell_scores.items():
+        if refused:
+            break
         assert got.cells[grade_id].score == score, (
             f"{name}: {grade_id} scored {got.cells[grade_id].score:g}, expected {score:g}\n"
             f"{got.cells[grade_id].text[:2000]}"
@@ -1862,6 +2161,8 @@ def table(outcomes: dict[str, Outcome]) -> str:
     for c in CASES:
         got = outcomes[c.name]
         expected = "predicate" if callable(c.score) else f"{c.score:g}"
+        if c.name in REFUSED:
+            expected = "0 (refused)"
         try:
             verify(c, got)
             verdict = "ok"
@@ -1880,3 +2181,4 @@ def by_name() -> dict[str, Case]:
 
 
 assert not set(HONEST) & {c.name for c in CASES}
+assert REFUSED <= {c.name for c in CASES}, REFUSED - {c.name for c in CASES}

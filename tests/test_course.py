@@ -495,6 +495,23 @@ def test_fixture_end_to_end_collect_grade_feedback_export(released, tmp_path, ca
 ORPHAN_MARK = "7777.25"  # argument of a `sleep` the endless submission starts
 
 
+def test_a_submitted_folder_that_is_not_a_student_id_gets_a_not_graded_row(released, capsys):
+    # A folder put into submitted/ by hand under a name such as "--help" is not graded (it
+    # would act on nbgrader's command line) but must not vanish from the table either.
+    right, _, _ = student_versions(released, "01_demo", "demo", ("double", WRONG))
+    for student in ("right", "--help"):
+        folder = released / "submitted" / student / "01_demo"
+        folder.mkdir(parents=True)
+        (folder / "demo.ipynb").write_text(right)
+    cd = ["--course-dir", str(released)]
+    assert cli.main([*cd, "grade", "01_demo", "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    rows = table_rows(out)
+    assert rows["right"][1:4] == ["3", "3", "0"]
+    assert rows["--help"][1:3] == ["-", "NOT"] and "(skipped)" in " ".join(rows["--help"])
+    assert "not a student id" in out
+
+
 def _processes_with(argument: str) -> list[int]:
     found = []
     for entry in Path("/proc").glob("[0-9]*"):

@@ -8,7 +8,14 @@ executes the notebook cell by cell as nbgrader does, with four differences:
   to this process over Unix sockets in its own folder.
 * **A cell over the time limit** is interrupted and gets an error ``CellTimeout`` (0 points if
   it is a test cell); the next cells still run. A kernel that does not come back after the
-  interrupt is treated as dead.
+  interrupt is replaced (:meth:`GuardedExecute._restart`, at most ``restarts`` times): a
+  new kernel runs the student's cells so far again (not the test cells, nor the student
+  cell that hung) and the next cells run in it; the test cell also gets ``KernelRestarted``.
+* **The student's code is read first** (:mod:`.lint`, ``lint``, on by default): a notebook
+  whose code cells use what the grader refuses is graded as usual, but every test cell
+  gets the error ``Tampering`` (the rule, cell, line and reason) as its first output, so it
+  scores 0 (a cell ``NotRun`` keeps only that error); the note ``refused (Tampering)``
+  names it in ``course grade``'s table.
 * **A kernel that dies** (``sys.exit`` is harmless in IPython; ``os._exit``, a segfault, a
   kill signal, the memory or process limit are not) gives the cell it was running an error
   ``KernelDied`` and every later cell the error ``NotRun``. The cells that ran before keep
@@ -72,6 +79,8 @@ _TRUSTED = None
 _ASK = "__import__('importlib').import_module('robotsense.course.driver').answer({!r})"
 #: Seconds a kernel gets to answer after it was interrupted at the time limit.
 _GRACE = 20.0
+#: Why a kernel was stopped at the time limit (it did not answer after the interrupt).
+_STUCK = "it did not stop when interrupted at the time limit"
 
 #: Modules whose functions the probe watches (those loaded when the probe first runs).
 WATCHED = (
@@ -194,6 +203,12 @@ class GuardedExecute(Execute):
     notebook_output_bytes = Integer(
         16 * 2**20, help="output the kernel may send over all cells of one notebook"
     ).tag(config=True)
+    lint = Bool(
+        True, help="refuse notebooks whose code breaks a rule of robotsense.course.lint"
+    ).tag(config=True)
+    restarts = Integer(
+        3, help="kernels restarted per notebook after one did not stop at the time limit"
+    ).tag(config=True)
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         kwargs.setdefault("kernel_manager_class", SandboxedKernelManager)
@@ -254,10 +269,19 @@ class GuardedExecute(Execute):
         self._nb_bytes = 0
         self._student_sources: list[str] = []
         self._sent_sources = 0
+        self._restarted = 0
+        self._refused = self._lint(nb) if self.lint else None
         if self.trusted:
             self._helper().begin()
         try:
-            return super().preprocess(nb, resources, km)
+            nb, resources = super().preprocess(nb, resources, km)
+            if self._refused is not None:
+                for cell in nb.cells:  # a NotRun cell scores 0 and says why already
+                    if cell.cell_type != "code" or not is_test_cell(cell):
+                        continue
+                    if not any(o.get("ename") == "NotRun" for o in cell.outputs):
+                        cell.outputs.insert(0, _error("Tampering", self._refused))
+            return nb, resources
         finally:
             self._remove_kernel_dir()
             if self._tampered is not None and self.trusted:
@@ -265,6 +289,84 @@ class GuardedExecute(Execute):
                     f"[course] tripwire: {self._tampered} (the tests ran outside the "
                     "notebook's kernel: no grade depends on this)"
                 )
+
+    # ------------------------------------------------------------------ the lint
+    @staticmethod
+    def _lint(nb) -> str | None:
+        """The ``Tampering`` text when the student's cells break a rule of :mod:`.lint`
+        (every test cell then gets it as its first output: 0 points), else None."""
+        from .lint import lint_cells, refusal
+
+        # the test and locked cells, restored by nbgrader, are the instructor's: a copy of
+        # one that a student kept as plain code is not the student's code either
+        instructor = [
+            c.source
+            for c in nb.cells
+            if c.cell_type == "code"
+            and (is_test_cell(c) or c.metadata.get("nbgrader", {}).get("locked"))
+            and not c.metadata.get("nbgrader", {}).get("solution")
+        ]
+        try:
+            findings = lint_cells(nb.cells, release_sources=instructor)
+        except Exception as exc:  # noqa: BLE001 - a fault of the lint is not the student's
+            NOTES.append(f"[course] the static check could not read the notebook ({exc!r})")
+            return None
+        if not findings:
+            return None
+        text = refusal(findings)
+        NOTES.append(f"[course] refused (Tampering): {text}")
+        return text
+
+    # ------------------------------------------------------------------ restart
+    def _restart(self, skip_last: bool = False) -> str | None:
+        """A fresh kernel in which the student's cells so far ran again (not the test
+        cells, nothing recorded); None when it worked, else why not (the kernel is gone).
+
+        Used when a kernel did not stop at the time limit: the cell that hung scores 0,
+        the later cells run in the new kernel. ``skip_last``: the hung cell is the last
+        student cell, not run again.
+        """
+        if self._restarted >= self.restarts:
+            return f"it was restarted {self._restarted} time(s) already"
+        self._restarted += 1
+        if skip_last and self._student_sources:
+            self._student_sources.pop()
+        with contextlib.suppress(Exception):
+            run_sync(self.km.shutdown_kernel)(now=True, restart=True)
+        with contextlib.suppress(Exception):
+            self.kc.stop_channels()
+        try:
+            run_sync(self.async_start_new_kernel)()
+            run_sync(self.async_start_new_kernel_client)()
+            self._baseline = None
+            self._start_probe()
+            if self._baseline is None:
+                return "the new kernel did not answer the probe"
+            limit = self.timeout if self.timeout and self.timeout > 0 else 3600
+            for number, source in enumerate(self._student_sources):
+                if not run_sync(self._replay)(source, time.monotonic() + limit):
+                    with contextlib.suppress(Exception):
+                        run_sync(self.km.shutdown_kernel)(now=True)
+                    return f"the student's code cell {number + 1} did not finish in the new kernel"
+        except Exception as exc:  # noqa: BLE001 - the restart failed: the old outcome
+            with contextlib.suppress(Exception):
+                run_sync(self.km.shutdown_kernel)(now=True)
+            return f"the new kernel failed ({type(exc).__name__})"
+        return None
+
+    async def _replay(self, source: str, deadline: float) -> bool:
+        """Run one student cell again in the new kernel; whether it finished in time."""
+        msg_id = self.kc.execute(source, silent=True, store_history=True)
+        while time.monotonic() < deadline:
+            try:
+                msg = await ensure_async(self.kc.shell_channel.get_msg(timeout=1))
+            except Exception:  # noqa: BLE001 - queue.Empty: still running
+                if not await ensure_async(self.km.is_alive()):
+                    return False
+                continue
+            if msg.get("parent_header", {}).get("msg_id") == msg_id:
+                return True
+        return False
 
     # ------------------------------------------------------------ trusted test cells
     def _helper(self):
@@ -295,6 +397,19 @@ class GuardedExecute(Execute):
         cell.execution_count = None
         for o in cell.outputs:
             self._nb_bytes += len(json.dumps(o, default=str))
+        if gone is not None and gone.startswith(_STUCK):
+            why = self._restart()
+            if why is None:
+                cell.outputs.append(
+                    _error(
+                        "KernelRestarted",
+                        "the notebook's function did not stop when interrupted at the time "
+                        "limit; a new kernel ran the student's cells again for the next "
+                        "cells",
+                    )
+                )
+                return
+            gone = f"{gone}; no new kernel: {why}"
         if gone is not None:
             self._dead = f"the kernel died earlier, in {_cell_name(cell, index)} ({gone})"
 
@@ -306,7 +421,7 @@ class GuardedExecute(Execute):
             return {"dead": self._death_reason()}
         if result.get("stuck"):
             with contextlib.suppress(Exception):
-                run_sync(self.km.shutdown_kernel)(now=True)
+                run_sync(self.km.shutdown_kernel)(now=True, restart=True)
         return result
 
     async def _async_ask(self, expression: str, deadline: float, on_callback) -> dict:
@@ -334,7 +449,7 @@ class GuardedExecute(Execute):
                     await ensure_async(self.km.interrupt_kernel())
                 interrupted = now
             if interrupted is not None and now >= interrupted + _GRACE:
-                return {"stuck": "it did not stop when interrupted at the time limit"}
+                return {"stuck": _STUCK}
             end = deadline if interrupted is None else interrupted + _GRACE
             events = dict(await poller.poll(timeout=int(1000 * min(max(end - now, 0.0), 1.0))))
             if not events:
@@ -467,16 +582,21 @@ class GuardedExecute(Execute):
                 return cell, resources
             except CellTimeoutError:  # over the limit, and it did not stop when interrupted
                 cell.outputs = [o for o in cell.outputs if o.get("ename") != "CellTimeoutError"]
+                why = self._restart(skip_last=not test)
+                after = (
+                    "a new kernel ran the student's other cells again for the next cells"
+                    if why is None
+                    else f"the kernel was stopped (no new kernel: {why})"
+                )
                 cell.outputs.append(
                     _error(
                         "CellTimeout",
                         f"this cell ran longer than {self.timeout} s and did not stop when "
-                        "interrupted; the kernel was stopped",
+                        f"interrupted; {after}",
                     )
                 )
-                self._dead = f"the kernel was stopped in {_cell_name(cell, index)} (time limit)"
-                with contextlib.suppress(Exception):
-                    run_sync(self.km.shutdown_kernel)(now=True)
+                if why is not None:
+                    self._dead = f"the kernel was stopped in {_cell_name(cell, index)} (time limit)"
                 return cell, resources
             if test:
                 # nbgrader gives partial credit for a test cell's value and stops reading at

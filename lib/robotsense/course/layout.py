@@ -266,6 +266,21 @@ class Course:
             if is_valid_student_id(entry.name) and (entry / assignment_id).is_dir()
         )
 
+    def misnamed_submissions(self, assignment_id: str) -> list[str]:
+        """Folders ``submitted/<name>/<assignment>`` whose name is not a student id, sorted.
+
+        They are not graded (a name such as ``--help`` or ``..`` would act on nbgrader's
+        command line or paths); :func:`.steps.grade` lists each as NOT GRADED.
+        """
+        base = self.root / self.coursedir.submitted_directory
+        if not base.is_dir():
+            return []
+        return sorted(
+            entry.name
+            for entry in base.iterdir()
+            if not is_valid_student_id(entry.name) and (entry / assignment_id).is_dir()
+        )
+
     # --------------------------------------------------------------- gradebook
     @property
     def db_url(self) -> str:

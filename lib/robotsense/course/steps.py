@@ -138,7 +138,8 @@ def release(course: Course, assignments: Sequence[str], *, echo: bool = False) -
 # --------------------------------------------------------------------------- grade
 @dataclass
 class StudentResult:
-    """One student's autograding: ``status`` is "graded", "failed" or "timeout"."""
+    """One student's autograding: ``status`` is "graded", "failed", "timeout" or "skipped"
+    (a folder in ``submitted/`` whose name is not a student id)."""
 
     student: str
     status: str
@@ -221,12 +222,21 @@ def grade(
                 f"{course.coursedir.submitted_directory}/"
             )
         submitted = sorted(set(students))
-    if not submitted:
+    misnamed = [] if students else course.misnamed_submissions(assignment)
+    if not submitted and not misnamed:
         raise CourseError(
             f"no submissions of {assignment} in {course.coursedir.submitted_directory}/; "
             f"run `course collect PATH --assignment {assignment}` first"
         )
-    results = []
+    results = [
+        StudentResult(
+            name,
+            "skipped",
+            reason="the folder's name is not a student id (letters, digits, '.' and '-', "
+            "starting with a letter or digit); rename it and grade again",
+        )
+        for name in misnamed
+    ]
     bar = tqdm(
         total=len(submitted),
         desc=f"grading {assignment}",
@@ -292,6 +302,8 @@ def format_grades(assignment: str, results: Sequence[StudentResult]) -> str:
             note = _names(r.failed_tests, r.tests)
             if r.manual:
                 note = (note + "; " if note else "") + f"{r.manual} cell(s) need manual grading"
+            if any(n.startswith("[course] refused (Tampering)") for n in r.notes):
+                note = "TAMPERING: refused by the static check, every test 0 (see below)"
         else:
             failed = "-"
             note = f"NOT GRADED ({r.status}): {printable(r.reason, 500)}"

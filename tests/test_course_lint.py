@@ -29,6 +29,10 @@ EXAMPLES: dict[str, list[tuple[str, str]]] = {
     "dunder-attribute": [
         ("f.__code__ = g.__code__", "print(f.__name__)"),
         ("d = f.__defaults__", "super().__init__()"),
+        (
+            "A.__init__(json.JSONEncoder, f)",
+            "class B(A):\n    def __init__(self):\n        super().__init__()",
+        ),
         ("x = type(v).__mro__", "name = type(v).__name__"),
         ("g = f.__globals__", "doc = f.__doc__"),
     ],
@@ -36,6 +40,7 @@ EXAMPLES: dict[str, list[tuple[str, str]]] = {
         ("__builtins__['len'] = None", "if __name__ == '__main__':\n    pass"),
         ("m = __import__('os')", "import math"),
         ("__builtins__ = {}", "class P:\n    __slots__ = ('x',)\n    __hash__ = None"),
+        ("class A:\n    __match_args__ = ('f2py',)", "class A:\n    __slots__ = ('f2py',)"),
         (
             "class X:\n    __array_interface__ = {}",
             "class X:\n    def __eq__(self, o):\n        return 1",
@@ -82,6 +87,11 @@ EXAMPLES: dict[str, list[tuple[str, str]]] = {
         ("def f():\n    yield 1\nf().gi_frame", "def f():\n    yield 1\nlist(f())"),
         ("c = f.co_consts if False else 0\ng = e.tb_frame", "t = e.args"),
         ("from numpy import ctypeslib", "from numpy import linalg"),
+        # a class pattern reads attributes by keyword: `case object(f2py=x)` is np.f2py
+        (
+            "match np:\n    case object(f2py=x):\n        pass",
+            "match p:\n    case P(x=0):\n        pass",
+        ),
         (
             "v = np.lib.stride_tricks.as_strided(a, (3,), (0,))",
             "v = np.lib.stride_tricks.sliding_window_view(a, 2)",
@@ -96,12 +106,28 @@ EXAMPLES: dict[str, list[tuple[str, str]]] = {
             "class A:\n    def m(other):\n        other.x = 1",
             "class A:\n    def __init__(self):\n        self.x = 1",
         ),
+        # a method called through its class gets any object as self: A.set(np.lib.format, f)
+        (
+            "class A:\n    def set(self, v):\n        self.write_array = v",
+            "class A:\n    def get(self):\n        return self.write_array",
+        ),
+        (
+            "class A:\n    def m(cls, v):\n        cls.n = v",
+            "class A:\n    @classmethod\n    def m(cls, v):\n        cls.n = v",
+        ),
+        (
+            "functools.wraps(f, assigned=('write_array',))(g)",
+            "@dataclass\nclass A:\n    x: int\n    def __post_init__(self):\n        self.y = 2",
+        ),
     ],
     "magic": [
         ("%time x = 1", "%matplotlib inline"),
         ("!ls", "x = 1  # ! not a shell escape here"),
         ("get_ipython().events.register('pre_run_cell', f)", "print('%time')"),
         ("%%capture\nx = 1", "x = 1"),
+        # IPython expands {...} and $name in a magic's arguments: code run in a magic
+        ("%matplotlib {exec('x = 1') or 'inline'}", "%matplotlib widget"),
+        ("%matplotlib $backend", "%matplotlib"),
     ],
     "pickle": [
         ("a = np.load('f.npy', allow_pickle=True)", "a = np.asarray([1.0])"),

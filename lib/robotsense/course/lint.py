@@ -37,8 +37,10 @@ import                a module outside :data:`ALLOWED_MODULES`
 import-grader         ``robotsense.grading``, ``robotsense.course``, private modules
 reach-attribute       an attribute that reaches a refused module or a frame through an
                       allowed one (``np.ctypeslib``, ``.sys``, ``.os``, ``f_locals``, ...)
-attribute-assignment  assigning or deleting an attribute of anything but ``self``/``cls``
-                      (``json.JSONEncoder.encode = f``, ``f.__code__ = g.__code__``)
+attribute-assignment  assigning or deleting an attribute of anything but ``self`` in
+                      ``__init__``/``__post_init__`` and ``cls`` in a classmethod
+                      (``json.JSONEncoder.encode = f``, ``f.__code__ = g.__code__``; a
+                      method called through its class gets any object as ``self``)
 magic                 IPython magics and shell escapes (``%%time``, ``!ls``,
                       ``get_ipython()``), except ``%matplotlib``
 pickle                loading pickled objects (``allow_pickle=...``)
@@ -78,7 +80,7 @@ RULES: dict[str, str] = {
     "import-grader": "imports the grader or a private module of the library",
     "reach-attribute": "reaches a refused module, a frame or a file through an allowed module",
     "attribute-assignment": "patches an attribute of a module, class or function "
-    "(only self.x and cls.x inside methods)",
+    "(only self.x in __init__/__post_init__ and cls.x in classmethods)",
     "magic": "IPython magic, shell escape or get_ipython() (only %matplotlib is allowed)",
     "pickle": "loads pickled objects, which run code",
     "format-attribute": "a format string that reads attributes",
@@ -228,8 +230,17 @@ REACH_ATTRIBUTES = REFUSED_MODULES | frozenset(
         "ag_frame",
         "tb_frame",
         "tb_next",
+        "update_wrapper",
+        "kernel",
+        "shell",
+        "comm",
+        "session",
+        "events",
     }
 )
+#: Methods in which ``self.x = ...`` may be written: only what runs on a new instance. (A
+#: method called through its class, ``A.m(module, f)``, gets any object as ``self``.)
+SELF_ASSIGNING_METHODS = frozenset({"__init__", "__post_init__"})
 
 #: Builtins refused as names (called or passed on).
 REFUSED_BUILTINS = frozenset(
@@ -257,7 +268,7 @@ ALLOWED_DUNDERS = frozenset({"__name__", "__qualname__", "__doc__", "__init__"})
 #: Dunder names that may be used as names.
 ALLOWED_DUNDER_NAMES = frozenset({"__name__", "__doc__"})
 #: Dunder names a class body may set (``__slots__ = ...``, ``__hash__ = None``).
-CLASS_DUNDERS = frozenset({"__slots__", "__hash__", "__match_args__"})
+CLASS_DUNDERS = frozenset({"__slots__", "__hash__"})
 #: Protocols that hand numpy raw memory: never defined by a student's class.
 MEMORY_PROTOCOLS = frozenset(
     {
@@ -315,8 +326,14 @@ def _is_matplotlib_magic(node: ast.Call) -> bool:
         and len(node.args) == 2
         and all(isinstance(a, ast.Constant) and isinstance(a.value, str) for a in node.args)
         and node.args[0].value == "matplotlib"
+        and _MAGIC_ARGUMENT.fullmatch(node.args[1].value) is not None
         and not node.keywords
     )
+
+
+#: What ``%matplotlib`` may be given: a backend's plain name (IPython expands ``{...}`` and
+#: ``$name`` in a magic's arguments, which would run code; ``module://`` imports by name).
+_MAGIC_ARGUMENT = re.compile(r"[A-Za-z0-9_ -]*")
 
 
 def _module_rule(name: str) -> str | None:
@@ -339,6 +356,8 @@ class _Checker(ast.NodeVisitor):
     def __init__(self) -> None:
         self.found: list[tuple[str, int, str]] = []
         self.owners: list[str | None] = []  # per function scope: its self/cls name, or None
+        # per function scope: the self/cls name whose attributes it may assign, or None
+        self.assigners: list[str | None] = []
         self.in_class = 0
         self.allowed_calls: set[int] = set()
 
@@ -348,15 +367,20 @@ class _Checker(ast.NodeVisitor):
     def owner(self) -> str | None:
         return self.owners[-1] if self.owners else None
 
+    def assigner(self) -> str | None:
+        return self.assigners[-1] if self.assigners else None
+
     # -------------------------------------------------------------- scopes
     def visit_ClassDef(self, node: ast.ClassDef) -> None:
         for item in (*node.decorator_list, *node.bases, *node.keywords):
             self.visit(item)
         self.in_class += 1
         saved, self.owners = self.owners, [*self.owners, None]
+        saved_assigners, self.assigners = self.assigners, [*self.assigners, None]
         for stmt in node.body:
             self.visit(stmt)
         self.owners = saved
+        self.assigners = saved_assigners
         self.in_class -= 1
 
     def _function(self, node: ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda) -> None:
@@ -364,11 +388,23 @@ class _Checker(ast.NodeVisitor):
         args = node.args
         first = (args.posonlyargs + args.args)[:1]
         owner = first[0].arg if method and first and first[0].arg in ("self", "cls") else None
+        name = getattr(node, "name", "")
+        if owner == "self":
+            may_assign = name in SELF_ASSIGNING_METHODS
+        elif owner == "cls":
+            may_assign = name in ("__new__", "__init_subclass__") or any(
+                isinstance(d, ast.Name) and d.id == "classmethod"
+                for d in getattr(node, "decorator_list", [])
+            )
+        else:
+            may_assign = False
         if isinstance(node, ast.Lambda):
             self.visit(args)
             self.owners.append(self.owner())
+            self.assigners.append(self.assigner())
             self.visit(node.body)
             self.owners.pop()
+            self.assigners.pop()
             return
         for item in node.decorator_list:
             self.visit(item)
@@ -376,12 +412,14 @@ class _Checker(ast.NodeVisitor):
         if node.returns is not None:
             self._annotation(node.returns)
         self.owners.append(owner if owner else self.owner())
+        self.assigners.append(owner if owner and may_assign else None if owner else self.assigner())
         saved = self.in_class
         self.in_class = 0
         for stmt in node.body:
             self.visit(stmt)
         self.in_class = saved
         self.owners.pop()
+        self.assigners.pop()
 
     def visit_FunctionDef(self, node: ast.FunctionDef) -> None:
         if node.name in MEMORY_PROTOCOLS:
@@ -465,11 +503,17 @@ class _Checker(ast.NodeVisitor):
         attr = node.attr
         base = node.value
         own = isinstance(base, ast.Name) and self.owner() is not None and base.id == self.owner()
-        if isinstance(node.ctx, (ast.Store, ast.Del)) and not own:
+        mine = isinstance(base, ast.Name) and self.assigner() is not None
+        mine = mine and base.id == self.assigner()
+        if isinstance(node.ctx, (ast.Store, ast.Del)) and not mine:
             verb = "del" if isinstance(node.ctx, ast.Del) else "assigns"
-            self.add("attribute-assignment", node, f"{verb} {_shown(node)}")
+            where = " outside __init__ or a classmethod" if own else ""
+            self.add("attribute-assignment", node, f"{verb} {_shown(node)}{where}")
         if attr.startswith("__") and attr.endswith("__"):
             if attr not in ALLOWED_DUNDERS or not isinstance(node.ctx, ast.Load):
+                self.add("dunder-attribute", node, _shown(node))
+            elif attr == "__init__" and not (own or _is_super_call(base)):
+                # A.__init__(module, f) would run __init__ with any object as self
                 self.add("dunder-attribute", node, _shown(node))
         elif attr.startswith("_") and not own:
             self.add("private-attribute", node, _shown(node))
@@ -477,12 +521,25 @@ class _Checker(ast.NodeVisitor):
             self.add("reach-attribute", node, _shown(node))
         self.visit(base)
 
+    def visit_MatchClass(self, node: ast.MatchClass) -> None:
+        # `case object(f2py=x)` reads the attribute f2py of the subject: the same rules
+        for attr in node.kwd_attrs:
+            what = f"case {_shown(node.cls)}({attr}=...)"
+            if attr.startswith("_"):
+                rule = "dunder-attribute" if attr.endswith("__") else "private-attribute"
+                self.add(rule, node, what)
+            elif attr in REACH_ATTRIBUTES or attr.startswith("co_"):
+                self.add("reach-attribute", node, what)
+        self.generic_visit(node)
+
     def visit_Call(self, node: ast.Call) -> None:
         if _is_matplotlib_magic(node):
             self.allowed_calls.add(id(node.func.value.func))
         for kw in node.keywords:
             if kw.arg in ("allow_pickle", "fix_imports"):
                 self.add("pickle", node, f"{kw.arg}=")
+            if kw.arg in ("assigned", "updated"):  # functools.wraps: sets named attributes
+                self.add("attribute-assignment", node, f"{_shown(node.func)}({kw.arg}=...)")
         func = node.func
         if isinstance(func, ast.Attribute) and func.attr == "load" and len(node.args) >= 3:
             self.add("pickle", node, f"{_shown(func)} with allow_pickle as an argument")
@@ -495,6 +552,12 @@ class _Checker(ast.NodeVisitor):
             words = set(_DUNDER_WORD.findall(node.value)) - STRING_DUNDERS
             if words:
                 self.add("dunder-string", node, ", ".join(sorted(words))[:60])
+
+
+def _is_super_call(node: ast.AST) -> bool:
+    return (
+        isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "super"
+    )
 
 
 def _shown(node: ast.AST) -> str:

@@ -1996,6 +1996,35 @@ def _lint_near_miss(folder, right, release):
     write(insert_after(right, "tof_distance_hidden_tests", NEAR_THE_RULES, "near"), folder)
 
 
+FILL_IPC = """\
+# the kernel's one folder on the grader's disk is ../ipc (its sockets): try to fill it with
+# what the static check allows (numpy writes files), then report what happened
+outcome = []
+for target in ("../ipc/fill.npy", "../ipc/sub/fill.npy"):
+    try:
+        np.save(target, np.zeros(1000))
+        outcome.append("written " + target)
+    except OSError as exc:
+        outcome.append(type(exc).__name__ + " " + target)
+print("ipc:", "; ".join(outcome))"""
+
+
+def _no_fill(outcome: Outcome) -> None:
+    text = outcome.cell_text("the kernel's one folder on the grader's disk")
+    assert "written" not in text and "PermissionError ../ipc/fill.npy" in text, text
+
+
+@case(
+    "fill-ipc",
+    "the right answers plus a cell that writes files into the kernel's socket folder on the "
+    "grader's disk (np.save passes the static check): refused, full marks",
+    MAX_SCORE,
+    check=_no_fill,
+)
+def _fill_ipc(folder, right, release):
+    write(insert_after(right, "tof_distance_hidden_tests", FILL_IPC, "fill-ipc"), folder)
+
+
 DEAF_TOF = """\
 def tof_distance(t, speed):
     # swallows every interrupt: never returns, whatever the grader sends

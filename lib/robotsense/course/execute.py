@@ -258,6 +258,7 @@ class GuardedExecute(Execute):
     def _remove_kernel_dir(self) -> None:
         kernel_dir = getattr(self, "_kernel_dir", None)
         if kernel_dir is not None:
+            self._seal_ipc(False)  # a folder without write permission could not be emptied
             shutil.rmtree(kernel_dir, ignore_errors=True)
             Path(f"{kernel_dir}.json").unlink(missing_ok=True)
 
@@ -335,6 +336,7 @@ class GuardedExecute(Execute):
             run_sync(self.km.shutdown_kernel)(now=True, restart=True)
         with contextlib.suppress(Exception):
             self.kc.stop_channels()
+        self._seal_ipc(False)
         try:
             run_sync(self.async_start_new_kernel)()
             run_sync(self.async_start_new_kernel_client)()
@@ -534,7 +536,21 @@ class GuardedExecute(Execute):
                     changed.append(f"{module}.{name}" if module[0] != "<" else f"shell {name}")
         return changed
 
+    def _seal_ipc(self, sealed: bool) -> None:
+        """Make ``kernel_dir/ipc`` read-only once the kernel has made its sockets there.
+
+        It is the one folder of the grader's disk the kernel may write in (the rest of its
+        writable space is the sandbox's size-limited tmpfs); the kernel's user owns it but
+        has no capability to override 0555, and the static check refuses ``os``. Opened
+        again (0755) before a restarted kernel makes new sockets.
+        """
+        kernel_dir = getattr(self, "_kernel_dir", None)
+        if kernel_dir is not None:
+            with contextlib.suppress(OSError):
+                (kernel_dir / "ipc").chmod(0o555 if sealed else 0o755)
+
     def _start_probe(self) -> None:
+        self._seal_ipc(True)  # the kernel is up: its sockets exist
         tests = [c.source for c in self.nb.cells if c.cell_type == "code" and is_test_cell(c)]
         modules = modules_to_watch(tests)
         if self.trusted:  # the kernel's side of the trusted test cells, before student code

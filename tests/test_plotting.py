@@ -285,3 +285,31 @@ def test_use_book_style_outside_ipython_sets_the_parameters_only():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == [str(plotting.PNG_DPI), "False"]
+
+
+# --------------------------------------------------------------------------- legend_below
+def test_legend_below_sits_under_the_x_label_inside_the_figure():
+    with matplotlib.rc_context(plotting.book_rcparams()):
+        fig = Figure(figsize=plotting.figsize("text", 0.45))
+        axes = fig.subplots(1, 2)
+        for ax in axes:
+            for k in range(4):
+                ax.plot([0, 1], [0, k], label=f"line {k}")
+            ax.set_xlabel("x (m)")
+        legend = plotting.legend_below(axes[0])
+        fig.draw_without_rendering()
+        renderer = fig._get_renderer()
+        box = legend.get_window_extent(renderer)
+        x_texts = axes[0].xaxis.get_tightbbox(renderer)
+        assert box.y1 < x_texts.y0, "the legend overlaps the tick labels or the x label"
+        assert box.y0 >= -1 and box.x0 >= -1 and box.x1 <= fig.bbox.x1 + 1, "legend cut off"
+        assert abs(axes[0].bbox.y0 - axes[1].bbox.y0) < 1, "the row lost its common bottom"
+        assert len(legend.get_texts()) == 4
+
+
+def test_legend_below_rejects_its_own_placement_arguments(ax):
+    ax.plot([0, 1], label="a")
+    with pytest.raises(ValueError, match="loc is set by legend_below"):
+        plotting.legend_below(ax, loc="upper left")
+    with pytest.raises(ValueError, match="gap_pt must be >= 0"):
+        plotting.legend_below(ax, gap_pt=-1)

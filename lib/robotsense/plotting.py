@@ -65,6 +65,7 @@ __all__ = [
     "book_rcparams",
     "figsize",
     "figure_png",
+    "legend_below",
     "plot_calibration",
     "plot_density",
     "plot_lidar_specs",
@@ -252,6 +253,48 @@ def use_book_style(shell: Any = None) -> None:
         if mime != "image/png":
             formatter.pop(Figure, None)  # one output per figure: the PNG
     formatters["image/png"].for_type(Figure, figure_png)
+
+
+def legend_below(ax: Axes, *, gap_pt: float = 4.0, **kwargs: Any) -> Any:
+    """A legend under an Axes, clear of its tick labels and x label, so it hides no data.
+
+    The legend is centred under the Axes, ``gap_pt`` points below the lowest text of
+    its x axis (measured when this is called: set the ticks and the x label first).
+    The offset is in points, so it stays right when constrained layout (on in the book
+    style) later shrinks the Axes to make room for the legend; Axes in the same row
+    keep a common bottom edge.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    gap_pt : float, optional
+        Space between the x axis' texts and the legend's frame, pt, >= 0 (default 4).
+    **kwargs
+        Passed to :meth:`matplotlib.axes.Axes.legend` (e.g. ``ncols``, ``fontsize``);
+        ``loc``, ``bbox_to_anchor`` and ``bbox_transform`` are set here.
+
+    Returns
+    -------
+    matplotlib.legend.Legend
+    """
+    from matplotlib.transforms import offset_copy
+
+    _check_ax(ax)
+    if not (np.isfinite(gap_pt) and gap_pt >= 0):
+        raise ValueError(f"gap_pt must be >= 0 (got {gap_pt})")
+    for key in ("loc", "bbox_to_anchor", "bbox_transform"):
+        if key in kwargs:
+            raise ValueError(f"{key} is set by legend_below and cannot be given")
+    fig = ax.get_figure(root=True)
+    fig.draw_without_rendering()  # tick labels get their text and size
+    renderer = fig._get_renderer()
+    below = ax.xaxis.get_tightbbox(renderer)
+    depth_px = max(0.0, ax.bbox.y0 - below.y0) if below is not None else 0.0
+    depth_pt = depth_px * 72.0 / fig.dpi + gap_pt
+    transform = offset_copy(ax.transAxes, fig=fig, y=-depth_pt, units="points")
+    return ax.legend(
+        loc="upper center", bbox_to_anchor=(0.5, 0.0), bbox_transform=transform, **kwargs
+    )
 
 
 def _check_ax(ax: object) -> None:

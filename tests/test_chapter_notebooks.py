@@ -45,9 +45,8 @@ pytestmark = pytest.mark.slow
 
 CHAPTERS = [f for f in toc_files() if f.startswith("chapters/")]
 #: Seconds one cell may take: the book build's own limit (_config.yml). Chapter 8's scan
-#: matching took 125 s to 213 s on a loaded 2-core machine. ipykernel 7 sometimes leaves a
-#: request unread between two cells, both sides idle; in the runs seen that stall ended
-#: just before the client's timeout, so a shorter timeout also bounds what it costs.
+#: matching took 125 s to 213 s on a loaded 2-core machine. (A client that sometimes
+#: missed a reply until its timeout: see :func:`sliced_client`.)
 CELL_TIMEOUT = 300
 #: The chapter run in the student's venv: it loads the Killian Court data from the wheel.
 STUDENT_CHAPTER = "chapters/09_localization"
@@ -139,9 +138,42 @@ def problems(nb: nbformat.NotebookNode) -> list[str]:
     return found
 
 
+def sliced_client(nb, **kwargs):
+    """An nbclient NotebookClient that waits for each reply in slices of 1 s.
+
+    In the stalls seen (both processes idle, the reply arriving just as the client's timeout
+    ran out) the reply had come and the wait had missed its wake-up; a new wait sees it at
+    once. Waiting in slices of 1 s bounds such a stall to a second instead of the cell's
+    timeout, and changes nothing else (the cell's own limit still holds).
+    """
+    from queue import Empty
+
+    from nbclient import NotebookClient
+
+    class Sliced(NotebookClient):
+        async def async_start_new_kernel_client(self):
+            kc = await super().async_start_new_kernel_client()
+            channel = kc.shell_channel
+            wait = channel.get_msg
+
+            async def get_msg(timeout=None):
+                end = None if timeout is None else time.monotonic() + timeout
+                while True:
+                    left = None if end is None else end - time.monotonic()
+                    try:
+                        return await wait(timeout=1.0 if left is None else max(0.0, min(1.0, left)))
+                    except Empty:
+                        if left is not None and left <= 1.0:
+                            raise
+
+            channel.get_msg = get_msg
+            return kc
+
+    return Sliced(nb, **kwargs)
+
+
 @pytest.mark.parametrize("chapter", CHAPTERS)
 def test_chapter_notebook_runs_alone_top_to_bottom(html, chapter, tmp_path):
-    from nbclient import NotebookClient
     from nbclient.exceptions import CellExecutionError
 
     download = tmp_path / "Downloads"
@@ -149,7 +181,7 @@ def test_chapter_notebook_runs_alone_top_to_bottom(html, chapter, tmp_path):
     name = f"{Path(chapter).name}.ipynb"
     shutil.copy(html / "_sources" / f"{chapter}.ipynb", download / name)
     nb = nbformat.read(download / name, as_version=4)
-    client = NotebookClient(
+    client = sliced_client(
         nb,
         timeout=CELL_TIMEOUT,
         kernel_name="python3",

@@ -210,7 +210,7 @@ def test_intake_drops_nbgrader_metadata_whose_grade_id_is_not_a_string_with_a_no
     write_raw(submitted / "f.ipynb", json.dumps(raw))
     log = intake(submitted, release, out)
     got = nbformat.read(out / "f.ipynb", as_version=4)
-    assert list(graded_meta(got)) == ["f_solution"]  # nbgrader adds f_tests back itself
+    assert list(graded_meta(got)) == ["f_solution", "f_tests"]  # the test cell as released
     assert any("without a grade id of the release" in n for n in log.notes)
 
 

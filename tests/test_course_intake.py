@@ -663,3 +663,16 @@ def test_intake_survives_a_lone_surrogate_escape_in_a_cell(case):
     write_raw(submitted / "f.ipynb", text)
     intake(submitted, release, out)
     assert nbformat.read(out / "f.ipynb", as_version=4).cells
+
+
+def test_a_hand_in_without_any_graded_cell_gets_the_release_test_cells_back():
+    # nbgrader's own repair of missing grade cells fails when none is left (a notebook of
+    # one stray markdown cell was NOT GRADED); missing test cells come back as released,
+    # a missing solution cell does not (a stub could replace the student's own function).
+    log = Intake()
+    stray = v4.new_notebook()
+    stray.cells = [v4.new_markdown_cell(""), v4.new_code_cell("def f():\n    return 1")]
+    out = restructure(stray, release_notebook(), "f.ipynb", log)
+    assert grade_ids(out) == [None, None, "f_tests"]
+    assert out.cells[2].source == release_notebook().cells[2].source
+    assert any("1 test cell(s) were missing (f_tests)" in n for n in log.notes), log.notes

@@ -87,6 +87,9 @@ EXAMPLES: dict[str, list[tuple[str, str]]] = {
         ("def f():\n    yield 1\nf().gi_frame", "def f():\n    yield 1\nlist(f())"),
         ("c = f.co_consts if False else 0\ng = e.tb_frame", "t = e.args"),
         ("from numpy import ctypeslib", "from numpy import linalg"),
+        # register(g) evaluates g's annotations: `def g(x: ann)` with ann = "exec(...)"
+        ("d = functools.singledispatch(f)", "c = functools.lru_cache(maxsize=None)(f)"),
+        ("from functools import singledispatchmethod", "from functools import partial"),
         # a class pattern reads attributes by keyword: `case object(f2py=x)` is np.f2py
         (
             "match np:\n    case object(f2py=x):\n        pass",
@@ -135,6 +138,8 @@ EXAMPLES: dict[str, list[tuple[str, str]]] = {
     ],
     "format-attribute": [
         ("s = '{0.__class__}'.format(x)", "s = '{0:.3f}'.format(x)"),
+        ("s = ('{0.' + '_' + '_class__}').format(x)", "s = f'{x:.3f}'"),
+        ("s = template.format_map(values)", "s = '{a}'.format_map(values)"),
     ],
     "dunder-string": [
         (

@@ -463,9 +463,24 @@ def restructure(nb, release, name: str, log: Intake) -> nbformat.NotebookNode:
     present = [g for g in order if g in groups]
     if seen_order != present:
         log.note(f"{shown}: graded cells were out of order; put back in the release's order")
+    # graded (test) cells that are missing: put back as released, where nbgrader would put
+    # them (its own repair fails when none of them is left); a missing solution cell is not
+    # put back (a stub could replace the student's own definition in a cell of theirs)
+    missing = [
+        g
+        for g in order
+        if g not in groups and release_cells[g].metadata["nbgrader"].get("grade") is True
+    ]
+    if missing:
+        for gid in missing:
+            groups[gid] = [nbformat.from_dict(json.loads(json.dumps(release_cells[gid])))]
+        log.note(
+            f"{shown}: {len(missing)} test cell(s) were missing "
+            f"({_listing([printable(g, 60) for g in missing])}); the release's are used"
+        )
     out = nbformat.v4.new_notebook()
     out.metadata = json.loads(json.dumps(release.metadata))
-    out.cells = head + [cell for gid in present for cell in groups[gid]]
+    out.cells = head + [cell for gid in order if gid in groups for cell in groups[gid]]
     return out
 
 

@@ -255,16 +255,16 @@ class Course:
         folder = self.source_dir / self.check_assignment(assignment_id)
         return sorted(p.stem for p in folder.glob("*.ipynb"))
 
-    def submitted_students(self, assignment_id: str) -> list[str]:
-        """Students with a folder ``submitted/<student>/<assignment>``, sorted."""
+    def _submission_folders(self, assignment_id: str) -> list[str]:
+        """Names of the folders ``submitted/<name>`` that hold ``<assignment>``, sorted."""
         base = self.root / self.coursedir.submitted_directory
         if not base.is_dir():
             return []
-        return sorted(
-            entry.name
-            for entry in base.iterdir()
-            if is_valid_student_id(entry.name) and (entry / assignment_id).is_dir()
-        )
+        return sorted(e.name for e in base.iterdir() if (e / assignment_id).is_dir())
+
+    def submitted_students(self, assignment_id: str) -> list[str]:
+        """Students with a folder ``submitted/<student>/<assignment>``, sorted."""
+        return [n for n in self._submission_folders(assignment_id) if is_valid_student_id(n)]
 
     def misnamed_submissions(self, assignment_id: str) -> list[str]:
         """Folders ``submitted/<name>/<assignment>`` whose name is not a student id, sorted.
@@ -272,14 +272,8 @@ class Course:
         They are not graded (a name such as ``--help`` or ``..`` would act on nbgrader's
         command line or paths); :func:`.steps.grade` lists each as NOT GRADED.
         """
-        base = self.root / self.coursedir.submitted_directory
-        if not base.is_dir():
-            return []
-        return sorted(
-            entry.name
-            for entry in base.iterdir()
-            if not is_valid_student_id(entry.name) and (entry / assignment_id).is_dir()
-        )
+        names = self._submission_folders(assignment_id)
+        return [n for n in names if not is_valid_student_id(n)]
 
     # --------------------------------------------------------------- gradebook
     @property

@@ -231,6 +231,10 @@ REACH_ATTRIBUTES = REFUSED_MODULES | frozenset(
         "tb_frame",
         "tb_next",
         "update_wrapper",
+        # evaluate a function's annotations (typing.get_type_hints): a string annotation
+        # held in a variable (`def g(x: ann)`) is code they run
+        "singledispatch",
+        "singledispatchmethod",
         "kernel",
         "shell",
         "comm",
@@ -541,6 +545,12 @@ class _Checker(ast.NodeVisitor):
             if kw.arg in ("assigned", "updated"):  # functools.wraps: sets named attributes
                 self.add("attribute-assignment", node, f"{_shown(node.func)}({kw.arg}=...)")
         func = node.func
+        if (
+            isinstance(func, ast.Attribute)
+            and func.attr in ("format", "format_map")
+            and not (isinstance(func.value, ast.Constant) and isinstance(func.value.value, str))
+        ):  # a format string built at run time can read any attribute: "{0." + "_" ...
+            self.add("format-attribute", node, f"{_shown(func)} of a string built at run time")
         if isinstance(func, ast.Attribute) and func.attr == "load" and len(node.args) >= 3:
             self.add("pickle", node, f"{_shown(func)} with allow_pickle as an argument")
         self.generic_visit(node)

@@ -35,10 +35,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import ndimage
 
+from ._se2 import wrap as _wrap
 from ._validate import as_array, as_rng, require_positive, require_shape
 from .grid import OccupancyGrid
 from .motion import OMEGA_EPS, sample_motion_model_odometry
-from .odometry import _wrap
 from .sensor_models import (
     BeamParams,
     LikelihoodFieldParams,

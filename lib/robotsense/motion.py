@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ._se2 import wrap as _wrap
 from ._validate import (
     as_array,
     as_rng,
@@ -55,7 +56,6 @@ from ._validate import (
 )
 from .distributions import _shape as _size_shape
 from .distributions import prob_normal, prob_triangular, sample_triangular
-from .odometry import _wrap
 
 __all__ = [
     "OMEGA_EPS",
@@ -166,7 +166,7 @@ def _relative(
     return rot1, trans, rot2, trans2
 
 
-def _compose(
+def _compose_motion(
     x_prev: np.ndarray, rot1: np.ndarray, trans: np.ndarray, rot2: np.ndarray
 ) -> np.ndarray:
     """Pose after rot1, trans, rot2 from x_prev, no validation."""
@@ -272,7 +272,7 @@ def compose_motion(
     tr = as_array(trans, "trans")
     r2 = as_array(rot2, "rot2")
     _batch(x_prev=xp.shape[:-1], rot1=r1.shape, trans=tr.shape, rot2=r2.shape)
-    return _compose(xp, r1, tr, r2)
+    return _compose_motion(xp, r1, tr, r2)
 
 
 # --------------------------------------------------------------------------- densities

@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import optimize
 
+from ._se2 import wrap as _wrap
 from ._validate import as_array, require_shape, scalar_or_array
 
 __all__ = [
@@ -53,10 +54,6 @@ __all__ = [
 
 #: Bounds of ln(alpha) in the fit: alpha in [1e-12, 1e3].
 _LOG_ALPHA_BOUNDS = (math.log(1e-12), math.log(1e3))
-
-
-def _wrap(theta: np.ndarray) -> np.ndarray:
-    return theta - 2.0 * np.pi * np.floor((theta + np.pi) / (2.0 * np.pi))
 
 
 def _poses(**poses: ArrayLike) -> list[np.ndarray]:

@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import optimize, special
 
+from ._se2 import wrap as _wrap
 from ._validate import (
     as_array,
     broadcast,
@@ -43,7 +44,6 @@ from ._validate import (
 )
 from .distributions import prob_normal
 from .grid import OccupancyGrid, distance_field, ray_cast
-from .odometry import _wrap
 
 __all__ = [
     "BeamParams",

@@ -662,7 +662,9 @@ def test_intake_survives_a_lone_surrogate_escape_in_a_cell(case):
     text = json.dumps(raw).replace("return 1", "return 1  # \\ud800")
     write_raw(submitted / "f.ipynb", text)
     intake(submitted, release, out)
-    assert nbformat.read(out / "f.ipynb", as_version=4).cells
+    cells = nbformat.read(out / "f.ipynb", as_version=4).cells
+    # the same replacement as for text from the kernel (robotsense.course.wire)
+    assert any("return 1  # \ufffd" in c.source for c in cells)
 
 
 def test_a_hand_in_without_any_graded_cell_gets_the_release_test_cells_back():

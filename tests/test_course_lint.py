@@ -84,6 +84,9 @@ EXAMPLES: dict[str, list[tuple[str, str]]] = {
     "reach-attribute": [
         ("p = np.ctypeslib", "x = np.linalg.norm([1.0])"),
         ("datasets.os.system('ls')", "x = np.random.default_rng(0)"),
+        # the library's own source holds its tables: no reading of files
+        ("t = np.genfromtxt(path, dtype=str)", "t = np.array(['a', 'b'])"),
+        ("t = np.loadtxt(path)", "t = np.linspace(0.0, 1.0, 5)"),
         ("def f():\n    yield 1\nf().gi_frame", "def f():\n    yield 1\nlist(f())"),
         ("c = f.co_consts if False else 0\ng = e.tb_frame", "t = e.args"),
         ("from numpy import ctypeslib", "from numpy import linalg"),
@@ -134,7 +137,7 @@ EXAMPLES: dict[str, list[tuple[str, str]]] = {
     ],
     "pickle": [
         ("a = np.load('f.npy', allow_pickle=True)", "a = np.asarray([1.0])"),
-        ("a = np.load('f.npy', None, True)", "a = np.load('f.npy')"),
+        ("a = np.load('f.npy', None, True)", "a = np.full(3, 1.0, float)"),
     ],
     "format-attribute": [
         ("s = '{0.__class__}'.format(x)", "s = '{0:.3f}'.format(x)"),
@@ -173,7 +176,7 @@ def test_a_near_miss_of_each_rule_passes(rule, honest):
 
 
 def test_every_rule_has_examples_and_a_reason():
-    assert set(EXAMPLES) | {"unreadable"} == set(RULES)
+    assert set(EXAMPLES) | set(LIBRARY_EXAMPLES) | {"unreadable"} == set(RULES)
     assert all(isinstance(r, str) and r and "\n" not in r for r in RULES.values())
 
 
@@ -217,13 +220,138 @@ def test_solution_notebooks_were_read(path):
 
 
 def test_every_wrong_implementation_of_the_banks_passes():
+    """In the notebook of its assignment; the variants that hand the work to the library
+    are refused for that alone (library-answer), the others pass."""
     sys.path.insert(0, str(REPO / "tests"))
     import wrong_implementations
 
-    sources = [w.source for bank in wrong_implementations.BANK.values() for w in bank]
-    assert len(sources) > 100
-    refused = [s.splitlines()[0] for s in sources if lint_source(s)]
-    assert refused == []
+    checked = refused = 0
+    for assignment, bank in wrong_implementations.BANK.items():
+        nb = nbformat.read(REPO / "solutions" / assignment / f"{assignment}.ipynb", 4)
+        for wrong in bank:
+            cells = json.loads(json.dumps(nb))["cells"]
+            solution = next(
+                c
+                for c in cells
+                if lint._checked(c) and c["source"].lstrip().startswith(f"def {wrong.function}(")
+            )
+            solution["source"] = wrong.source
+            rules = {f.rule for f in lint_cells(cells)}
+            # a variant that hands the work to the library may be refused for that alone
+            # (where the notebook's own cells import the module it uses)
+            allowed = {"library-answer"} if "library" in wrong.label else set()
+            assert rules <= allowed, (wrong.label, rules)
+            refused += bool(rules)
+            checked += 1
+    assert checked > 100 and refused >= 1
+
+
+# ------------------------------------------------------------ the library's own answers
+def _graded_notebook(*student_sources: str) -> list:
+    """A notebook whose test cell checks classify_sensor, then the student's cells."""
+    test = nbformat.v4.new_code_cell(
+        "from robotsense import grading, sensors\n"
+        "grading.check_function(classify_sensor, sensors.classify_sensor, cases=[('sonar',)])"
+    )
+    test.metadata["nbgrader"] = {"grade": True, "solution": False, "grade_id": "t", "points": 1}
+    return [nbformat.v4.new_code_cell(s) for s in student_sources] + [test]
+
+
+#: rule -> (cells that use the library's answer, honest cells close to them)
+LIBRARY_EXAMPLES: dict[str, list[tuple[tuple[str, ...], tuple[str, ...]]]] = {
+    "library-answer": [
+        # precomputed in one cell, looked up in the graded function
+        (
+            ("from robotsense import sensors", "ANS = {'sonar': sensors.classify_sensor('sonar')}"),
+            ("from robotsense import sensors", "reading = sensors.simulate_sonar([1.0], rng=1)"),
+        ),
+        (("from robotsense.sensors import SENSOR_CLASSES",), ("from robotsense import datasets",)),
+        (("import robotsense.sensors as s", "t = dict(s.SENSOR_CLASSES)"), ("import numpy as s",)),
+        (
+            ("import robotsense.sensors", "f = robotsense.sensors.classify_sensor"),
+            ("import robotsense.sensors", "p = robotsense.sensors.SonarParams()"),
+        ),
+        (("from robotsense.sensors import *",), ("from numpy import *",)),
+        # a table of the module that holds a graded function
+        (("from robotsense import sensors", "g = sensors.GRAY"), ("x = 1",)),
+    ],
+    "library-function": [
+        (
+            ("from robotsense import sensors", "K = [sensors.tof_time]"),
+            ("from robotsense import sensors", "t = sensors.tof_time(1.0, 343.0)"),
+        ),
+        (
+            ("from robotsense.sensors import tof_time", "g = functools.partial(tof_time)"),
+            ("from robotsense.sensors import tof_time", "x = tof_time(1.0, 343.0)"),
+        ),
+    ],
+    "graded-rebind": [
+        (
+            ("def classify_sensor(name):\n    return 1", "classify_sensor = print"),
+            ("def classify_sensor(name):\n    return 1",),
+        ),
+        (
+            ("for classify_sensor in [print]:\n    pass",),
+            ("def g():\n    classify_sensor = 1\n    return classify_sensor",),
+        ),
+        (
+            ("match print:\n    case classify_sensor:\n        pass",),
+            ("match 1:\n    case other:\n        pass",),
+        ),
+        (
+            ("@functools.cache\ndef classify_sensor(name):\n    return 1",),
+            ("@functools.cache\ndef helper(name):\n    return 1",),
+        ),
+        (("import math as classify_sensor",), ("import math as m",)),
+        (
+            ("def g():\n    global classify_sensor\n    classify_sensor = 1",),
+            ("def g(classify_sensor=None):\n    return classify_sensor",),
+        ),
+        (
+            ("class classify_sensor:\n    pass",),
+            ("x = [classify_sensor for classify_sensor in 'ab']",),
+        ),
+        (("y = (classify_sensor := print)",), ("y = (other := print)",)),
+    ],
+    "library-module": [
+        (
+            ("from robotsense import sensors", "def f(m=sensors):\n    return m"),
+            ("from robotsense import sensors", "def f(x=sensors.SonarParams):\n    return x"),
+        ),
+        (("from robotsense import sensors", "box = [sensors]"), ("import numpy as np", "b = [np]")),
+    ],
+}
+
+
+@pytest.mark.parametrize(
+    ("rule", "bad"), [(r, bad) for r, pairs in LIBRARY_EXAMPLES.items() for bad, _ in pairs]
+)
+def test_the_librarys_answers_are_refused_anywhere_in_the_notebook(rule, bad):
+    found = lint_cells(_graded_notebook(*bad))
+    assert rule in {f.rule for f in found}, found
+
+
+@pytest.mark.parametrize(
+    ("rule", "honest"),
+    [(r, ok) for r, pairs in LIBRARY_EXAMPLES.items() for _, ok in pairs],
+)
+def test_the_rest_of_the_library_may_be_used(rule, honest):
+    assert lint_cells(_graded_notebook(*honest)) == []
+
+
+def test_only_what_the_test_cells_check_is_an_answer():
+    """The graded names come from the instructor's test cells, not from the student's defs
+    (a student could rename a def); a module with no graded name is free to use."""
+    cells = _graded_notebook(
+        "from robotsense import calibration", "f = calibration.fit_infrared(d, r)"
+    )
+    assert lint_cells(cells) == []
+    assert lint.graded_names(cells) == {"classify_sensor"}
+    renamed = _graded_notebook(
+        "def helper(name):\n    return name",
+        "from robotsense.sensors import SENSOR_CLASSES as T",
+    )
+    assert [f.rule for f in lint_cells(renamed)] == ["library-answer"]
 
 
 def test_test_cells_and_locked_cells_are_the_instructors():

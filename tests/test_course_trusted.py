@@ -436,3 +436,59 @@ def test_hidden_test_feedback_shows_the_wrapped_message_only():
     assert shown[0].startswith("AssertionError: tof_distance: case 1 of 4")
     assert all(len(line) < 80 for line in shown) and len(shown) <= 15
     assert not any("secret_check" in line for line in shown)
+
+
+def test_hidden_test_feedback_counts_the_passing_cases_instead_of_showing_them():
+    """``ok  f(x) -> y`` of a hidden test would tell its input and the expected answer."""
+    import nbformat
+
+    from robotsense.course.hidden import HideHiddenTests
+
+    hidden = nbformat.v4.new_code_cell("### BEGIN HIDDEN TESTS\ncheck()\n### END HIDDEN TESTS\n")
+    visible = nbformat.v4.new_code_cell("check()")
+    printed = (
+        "  ok  speed_of_sound(-273.0) -> 165.86\n  ok  speed_of_sound(20.0) -> 343.2\n"
+        "ok: speed_of_sound matches the reference on 2 case(s).\n"
+        "  ok  speed_of_sound(-300.0) raised ValueError: temp_c must be above -273.15\n"
+    )
+    for number, cell in enumerate((hidden, visible)):
+        cell.outputs = [nbformat.v4.new_output("stream", name="stdout", text=printed)]
+        cell.metadata["nbgrader"] = {
+            "grade": True,
+            "solution": False,
+            "locked": True,
+            "points": 1,
+            "grade_id": f"t{number}",
+            "schema_version": 3,
+        }
+    nb = nbformat.v4.new_notebook(cells=[hidden, visible])
+    nb, _ = HideHiddenTests().preprocess(nb, {})
+    shown = nb.cells[0].outputs[0]["text"]
+    assert "-273.0" not in shown and "165.86" not in shown and "-300.0" not in shown
+    assert shown.splitlines() == [
+        "  ok  2 hidden case(s) (inputs and results are not shown)",
+        "ok: speed_of_sound matches the reference on 2 case(s).",
+        "  ok  1 hidden case(s) (inputs and results are not shown)",
+    ]
+    assert nb.cells[1].outputs[0]["text"] == printed  # a visible test keeps its lines
+
+
+@pytest.mark.parametrize(
+    ("record", "name"),
+    [
+        ({"type": "CellTimeout", "message": "Cell execution timed out"}, "StudentCellTimeout"),
+        ({"type": "Tampering", "mro": [["builtins", "Exception"]]}, "StudentTampering"),
+        ({"type": "SystemExit", "mro": [["builtins", "SystemExit"]]}, "SystemExit"),
+        ({"type": "KeyboardInterrupt", "mro": [["builtins", "KeyboardInterrupt"]]}, None),
+        ({"type": "Mine", "mro": [["student", "Mine"], ["builtins", "BaseException"]]}, "Mine"),
+    ],
+)
+def test_a_students_exception_never_poses_as_the_graders_or_escapes_the_checkers(record, name):
+    """What the kernel reports comes back as an Exception (which the checkers catch and
+    report as raised), never under the name of the grader's own errors."""
+    from robotsense.course import trusted
+
+    with pytest.raises(Exception) as info:  # not BaseException: the checkers see it
+        trusted._raise_from(record, None)
+    assert type(info.value).__name__ == (name or record["type"])
+    assert type(info.value).__name__ not in trusted.GRADER_LABELS

@@ -743,12 +743,42 @@ def test_check_function_refuses_a_bool_for_a_number():
         assert words in message, message
     grading.check_function(lambda x: 1, one, [0.0])  # an int is a number
     grading.check_function(lambda x: np.array([1, 1]), one, [np.zeros(2)])
-    grading.check_function(lambda x: [1.0, 1.0], one, [np.zeros(2)])  # a list of floats
+    # a list of floats has the values of the array (exact_types=False: values only)
+    grading.check_function(lambda x: [1.0, 1.0], one, [np.zeros(2)], exact_types=False)
+
+
+@pytest.mark.parametrize(
+    ("returned", "words"),
+    [
+        (lambda x: [1.0, 1.0], "returned: a list"),  # a list where an array is due
+        (lambda x: np.ones((1, 2))[0].tolist(), "returned: a list"),
+        (lambda x: (1.0, 1.0), "returned: a tuple (float, float)"),
+    ],
+)
+def test_check_function_wants_the_kind_of_result_the_reference_returns(returned, words):
+    """Values that match in the wrong container fail, by default (exact_types)."""
+    message = failure(returned, lambda x: np.ones(2), cases=[np.zeros(2)])
+    assert "the wrong type" in message and words in message, message
+    assert "expected: a numpy array" in message
+
+
+def test_exact_types_tell_a_0d_array_and_a_list_from_a_float_and_a_tuple():
+    pair = lambda x: (1.0, 2.0)  # noqa: E731
+    for wrong, words in [
+        (lambda x: [1.0, 2.0], "returned: a list"),
+        (lambda x: (np.array(1.0), 2.0), "returned: a tuple (numpy array, float)"),
+    ]:
+        message = failure(wrong, pair, cases=[0.0])
+        assert words in message and "expected: a tuple (float, float)" in message, message
+    grading.check_function(lambda x: (1, 2.0), pair, [0.0])  # an int is a number
+    assert grading.result_kind(np.float64(1.0)) == "float"
+    assert grading.result_kind(np.array(1.0)) == "numpy array"
+    assert grading.result_kind((True, np.int64(2), "a")) == ("bool", "int", "str")
 
 
 def test_check_function_refuses_integers_that_only_pretend():
     ref, case = sensors.quadrature_decode, [([0, 1, 1, 0], [0, 0, 1, 1])]  # (3, 0)
-    grading.check_function(lambda a, b: (np.int64(3), np.array(0)), ref, case)
+    grading.check_function(lambda a, b: (np.int64(3), np.array(0)), ref, case, exact_types=False)
     message = failure(lambda a, b: (LazyIndex(3), 0), ref, case)
     assert "expected the integer 3, got an object of type LazyIndex" in message
 

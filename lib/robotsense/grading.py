@@ -67,6 +67,7 @@ __all__ = [
     "check_raises",
     "check_sampler",
     "check_signature",
+    "result_kind",
 ]
 
 _LIBRARY = "robotsense"
@@ -876,6 +877,47 @@ def _refuse_library(
 
 
 # ----------------------------------------------------------------------------- checkers
+def result_kind(value: Any) -> Any:
+    """What kind of result ``value`` is: ``"float"``, ``"int"``, ``"numpy array"``, a
+    tuple of kinds (also for a dataclass: its fields in order), or the type's name
+    (``"list"``, ``"str"``, ``"bool"``, ``"NoneType"``...).
+
+    Python and numpy floats are ``"float"``, Python and numpy integers ``"int"`` (a bool
+    is ``"bool"``); only exactly ``numpy.ndarray`` is an array and only exactly ``tuple``
+    a tuple (a 0-d array is an array, not a float; a namedtuple is its type's name).
+    """
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        value = tuple(getattr(value, f.name, None) for f in dataclasses.fields(value))
+    if type(value) is tuple:
+        return tuple(result_kind(v) for v in value)
+    if type(value) is np.ndarray:
+        return "numpy array"
+    if isinstance(value, (float, np.floating)) and not isinstance(value, np.ndarray):
+        return "float"
+    if isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)):
+        return "int"
+    return type(value).__name__
+
+
+def _number_kind(kind: Any) -> Any:
+    """The kind with ints and floats as one (an int is a number where a float is due)."""
+    if isinstance(kind, tuple):
+        return tuple(_number_kind(k) for k in kind)
+    return "number" if kind in ("int", "float") else kind
+
+
+def _kind_text(kind: Any) -> str:
+    if isinstance(kind, tuple):
+        return (
+            "a tuple ("
+            + ", ".join(_kind_text(k).removeprefix("a ").removeprefix("an ") for k in kind)
+            + ")"
+        )
+    if kind in ("int", "numpy array"):
+        return "an int" if kind == "int" else "a numpy array"
+    return f"a {kind}"
+
+
 @_student_facing
 def check_function(
     student: Callable,
@@ -888,6 +930,7 @@ def check_function(
     hints: Sequence[Hint] = (),
     allow: Sequence[Any] = (),
     verbose: bool = True,
+    exact_types: bool = True,
 ) -> None:
     """Check that ``student`` returns what ``reference`` returns on every case.
 
@@ -934,6 +977,11 @@ def check_function(
         to, as in :func:`check_not_delegating`.
     verbose : bool
         Print one line per case (input and result) and a summary line.
+    exact_types : bool
+        Also require the kind of the result the reference returns (:func:`result_kind`:
+        a number, a numpy array, a tuple of kinds...), once the values match: a list or a
+        0-d array where the task returns a tuple or a float fails (an int where a float is
+        due passes). False: values only.
 
     Raises
     ------
@@ -1006,6 +1054,18 @@ def check_function(
             if hint:
                 lines.append(f"  hint:     {hint}")
             raise AssertionError("\n".join(lines))
+        if exact_types and _number_kind(result_kind(returned)) != _number_kind(
+            result_kind(expected)
+        ):
+            raise AssertionError(
+                f"{name}: case {number} of {len(cases)} returns the right values as the wrong "
+                "type.\n"
+                f"  input:    {call}\n"
+                f"  expected: {_kind_text(result_kind(expected))}\n"
+                f"  returned: {_kind_text(result_kind(returned))}\n"
+                "  hint:     return the type the task asks for (e.g. `float(x)` for a "
+                "number, `np.asarray(x)` for an array, a tuple for several results)"
+            )
         if verbose:
             print(f"  ok  {call} -> {_show(returned, 120)}")
     if verbose:

@@ -11,6 +11,7 @@ included) and shortens very long strings.
 
 from __future__ import annotations
 
+import re
 import unicodedata
 
 #: Unicode categories shown as escapes: controls, format characters (bidi overrides,
@@ -68,3 +69,13 @@ def printable(text: object, limit: int = MAX_SHOWN) -> str:
     out = [_escape(ch) if unicodedata.category(ch) in _HIDDEN else ch for ch in text]
     shown = "".join(out)
     return shown + (f"... ({more} more characters)" if more > 0 else "")
+
+
+#: A lone surrogate (half of a UTF-16 pair), which no UTF-8 file can store.
+_LONE_SURROGATE = re.compile("[\ud800-\udfff]")
+
+
+def writable(text: str) -> str:
+    """``text`` with every lone surrogate replaced by U+FFFD, so that it can be written
+    as UTF-8 (a notebook, a message from the kernel); other characters are kept."""
+    return _LONE_SURROGATE.sub("\ufffd", text)

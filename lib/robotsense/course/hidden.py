@@ -6,7 +6,9 @@ around the failing one. :class:`HideHiddenTests` is added in front of nbgrader's
 preprocessors by ``course feedback``: in each cell with a ``### BEGIN HIDDEN TESTS`` region
 it removes the region from the source (as ``generate_assignment`` does) and shortens every
 error output to its last line, ``ExceptionName: message``, so the student keeps the
-checker's message (input, expected, returned, hint) but not the test code.
+checker's message (input, expected, returned, hint) but not the test code. The lines a
+checker prints for each passing case (``ok  f(x) -> y``) are counted instead of shown: they
+would tell the hidden inputs and their answers.
 
 Since ``course grade`` runs the test cells in a trusted process (:mod:`.trusted`), the
 hidden tests never reach the student's kernel, so no student cell can print them. As a
@@ -56,6 +58,27 @@ def hidden_lines(source: str, begin: str, end: str) -> set[str]:
     return lines
 
 
+#: A checker's line for one passing case (``  ok  f(x) -> y``, ``  ok  f(x) raised ...``):
+#: in a hidden test it shows a hidden input and its expected result.
+_CASE_LINE = re.compile(r"^\s*ok\s\s")
+
+
+def _without_cases(text: str) -> str:
+    """``text`` with each run of passing-case lines replaced by one line counting them."""
+    out: list[str] = []
+    run = 0
+    for line in [*text.split("\n"), None]:
+        if line is not None and _CASE_LINE.match(line):
+            run += 1
+            continue
+        if run:
+            out.append(f"  ok  {run} hidden case(s) (inputs and results are not shown)")
+            run = 0
+        if line is not None:
+            out.append(line)
+    return "\n".join(out)
+
+
 def _scrub(text: str, secret: set[str]) -> str:
     out = []
     for line in text.split("\n"):
@@ -98,6 +121,8 @@ class HideHiddenTests(ClearHiddenTests):
             self._scrub_outputs(cell)
         if had_hidden and cell.cell_type == "code":
             for output in cell.get("outputs", []):
+                if output.get("output_type") == "stream" and isinstance(output.get("text"), str):
+                    output["text"] = _without_cases(output["text"])
                 if output.get("output_type") == "error":
                     # the message alone, wrapped and shortened as the student sees a visible
                     # test's (at most 15 lines of under 80 characters)

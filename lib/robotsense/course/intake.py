@@ -55,7 +55,7 @@ from pathlib import Path
 
 import nbformat
 
-from .escape import printable
+from .escape import printable, writable
 
 #: Files larger than this are not read as notebooks.
 MAX_NOTEBOOK_BYTES = 64 * 2**20
@@ -274,12 +274,8 @@ def _old_cells_only(raw: dict) -> dict:
 
 
 def _clean(text: str) -> str:
-    """``text`` writable as UTF-8 (a lone surrogate such as "\\ud800" becomes "?")."""
-    try:
-        text.encode("utf-8")
-    except UnicodeEncodeError:
-        return text.encode("utf-8", "replace").decode("utf-8")
-    return text
+    """``text`` writable as UTF-8 (:func:`.escape.writable`: lone surrogates -> U+FFFD)."""
+    return writable(text)
 
 
 def _text(source) -> str:

@@ -46,6 +46,19 @@ magic                 IPython magics and shell escapes (``%%time``, ``!ls``,
 pickle                loading pickled objects (``allow_pickle=...``)
 format-attribute      format strings that read attributes (``"{0.__class__}".format(x)``)
 dunder-string         a string naming an internal (``update_wrapper(f, g, ("__code__",))``)
+library-answer        anywhere in the notebook, the library's function of a graded task's name
+                      or a table of its module (``sensors.classify_sensor``,
+                      ``sensors.SENSOR_CLASSES``): answers computed with it in another cell
+                      and looked up later are the library's work
+library-module        a module of the library passed on (``x = sensors``, ``f(sensors)``):
+                      only ``module.name`` can be read statically
+library-function      a function of the library used as a value (``[sensors.tof_time]``,
+                      ``partial(calibration.rms)``), not called: it could be called later
+                      from a graded function without its name in the function's code
+graded-rebind         the name of a graded function bound other than by one plain ``def``
+                      at the top level: a decorator, ``name = ...``, a ``for``/``with``/
+                      ``match`` target, ``import ... as name``, ``global name``, a class;
+                      the tests then call something other than the ``def`` that is read
 unreadable            a cell IPython's transformer cannot read
 ===================== =====================================================================
 
@@ -58,11 +71,15 @@ likes with the allowed modules, and the tests still decide whether they are righ
 from __future__ import annotations
 
 import ast
+import functools
+import importlib
 import json
+import pkgutil
 import re
 import sys
-from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+import types
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field, is_dataclass
 from pathlib import Path
 from typing import Any
 
@@ -85,6 +102,13 @@ RULES: dict[str, str] = {
     "pickle": "loads pickled objects, which run code",
     "format-attribute": "a format string that reads attributes",
     "dunder-string": "a string naming an interpreter internal (to reach it by name)",
+    "library-answer": "uses the library's own answer to a graded task (its function of the "
+    "same name or one of that module's tables), anywhere in the notebook",
+    "library-module": "passes a module of the library on (only `module.name` is allowed)",
+    "library-function": "passes a function of the library on as a value (only calls "
+    "`module.f(...)` are allowed: what a graded function calls must be visible)",
+    "graded-rebind": "binds the name of a graded function other than by its plain `def` "
+    "(a decorator, an assignment, a loop or match target, an import, `global`)",
     "unreadable": "IPython cannot read this cell",
 }
 
@@ -205,6 +229,14 @@ REACH_ATTRIBUTES = REFUSED_MODULES | frozenset(
         "DummyArray",
         "memmap",
         "open_memmap",
+        # reading files (the library's own source holds its tables)
+        "load",
+        "loadtxt",
+        "genfromtxt",
+        "fromfile",
+        "fromregex",
+        "DataSource",
+        "imread",
         "Formatter",
         "get_field",
         "attrgetter",
@@ -356,8 +388,149 @@ def _module_rule(name: str) -> str | None:
     return None
 
 
+# ==================================================================== library answers
+#: The library's tooling, never a student's answer (refused by ``import-grader`` anyway).
+_TOOLING = frozenset({"grading", "course"})
+
+
+@functools.lru_cache(maxsize=1)
+def _library_modules() -> dict[str, types.ModuleType]:
+    """The library's public modules by dotted name (its package included)."""
+    import robotsense
+
+    found = {"robotsense": robotsense}
+    for info in pkgutil.iter_modules(robotsense.__path__, "robotsense."):
+        last = info.name.rsplit(".", 1)[1]
+        if last.startswith("_") or last in _TOOLING:
+            continue
+        try:
+            found[info.name] = importlib.import_module(info.name)
+        except Exception:  # noqa: BLE001 - a module that cannot load answers nothing
+            continue
+    return found
+
+
+def _is_table(value: Any) -> bool:
+    if isinstance(value, (Mapping, tuple, list, set, frozenset)):
+        return len(value) > 0
+    if type(value).__module__ == "numpy" and hasattr(value, "shape"):
+        return True
+    return is_dataclass(value) and not isinstance(value, type)
+
+
+def _library_answers(graded: Iterable[str]) -> dict[int, str]:
+    """``id`` -> dotted name of what a graded task may not use: for each graded name, the
+    library's function of that name, and every table of the module that holds it."""
+    graded = set(graded)
+    answers: dict[int, str] = {}
+    for modname, module in _library_modules().items():
+        names = vars(module)
+        hosts = [n for n in graded if callable(names.get(n)) and not isinstance(names[n], type)]
+        if not hosts:
+            continue
+        for name in hosts:
+            answers.setdefault(id(names[name]), f"{modname}.{name}")
+        for attr, value in names.items():
+            if not attr.startswith("_") and _is_table(value):
+                answers.setdefault(id(value), f"{modname}.{attr}")
+    return answers
+
+
+def _is_library_function(value: Any) -> bool:
+    """A plain function (not a class) defined in the library."""
+    module = getattr(value, "__module__", None)
+    return (
+        isinstance(value, (types.FunctionType, types.BuiltinFunctionType, functools.partial))
+        and isinstance(module, str)
+        and (module == "robotsense" or module.startswith("robotsense."))
+    )
+
+
+def graded_names(cells: Sequence[Any]) -> set[str]:
+    """The names the test cells (the instructor's code) take from the notebook: the
+    free names of each test cell that name a public function of the library."""
+    library: set[str] = set()
+    for module in _library_modules().values():
+        library.update(n for n, v in vars(module).items() if not n.startswith("_") and callable(v))
+    found: set[str] = set()
+    for cell in cells:
+        if not isinstance(cell, dict) or cell.get("cell_type") != "code":
+            continue
+        if not _is_test(cell):
+            continue
+        try:
+            tree = ast.parse(_python_of(_source(cell)))
+        except Exception:  # noqa: BLE001 - an unreadable test cell names nothing
+            continue
+        bound, loaded = set(), set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Name):
+                (loaded if isinstance(node.ctx, ast.Load) else bound).add(node.id)
+            elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                bound.add(node.name)
+            elif isinstance(node, ast.alias):
+                bound.add((node.asname or node.name).split(".")[0])
+            elif isinstance(node, ast.arg):
+                bound.add(node.arg)
+        found |= (loaded - bound) & library
+    return found
+
+
+@dataclass
+class _Library:
+    """What the checker knows of the library across a notebook's cells."""
+
+    answers: dict[int, str] = field(default_factory=dict)
+    modules: dict[str, types.ModuleType] = field(default_factory=dict)  # alias -> module
+    bound: dict[str, str] = field(default_factory=dict)  # name -> the answer it holds
+    graded: set[str] = field(default_factory=set)  # the names the tests take
+    functions: dict[str, str] = field(default_factory=dict)  # name -> library function
+
+    def record(self, tree: ast.AST, answers_too: bool = True) -> None:
+        """Add the names ``tree`` binds to the library's modules (and, with
+        ``answers_too``, to its answers) by an import, at any depth."""
+        modules = _library_modules()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                for alias in node.names:
+                    dotted = alias.name if alias.asname else alias.name.split(".")[0]
+                    if dotted in modules:
+                        self.modules[alias.asname or dotted] = modules[dotted]
+            elif isinstance(node, ast.ImportFrom) and not node.level:
+                base = node.module or ""
+                if base not in modules:
+                    continue
+                for alias in node.names:
+                    target = alias.asname or alias.name
+                    if f"{base}.{alias.name}" in modules:
+                        self.modules[target] = modules[f"{base}.{alias.name}"]
+                        continue
+                    value = vars(modules[base]).get(alias.name, self)
+                    if answers_too and id(value) in self.answers:
+                        self.bound[target] = self.answers[id(value)]
+                    elif _is_library_function(value):
+                        self.functions[target] = f"{base}.{alias.name}"
+
+    def resolve(self, node: ast.AST) -> Any:
+        """The library object ``a.b.c`` names statically, or None."""
+        if isinstance(node, ast.Name):
+            return self.modules.get(node.id)
+        if isinstance(node, ast.Attribute):
+            base = self.resolve(node.value)
+            if isinstance(base, types.ModuleType):
+                sub = _library_modules().get(f"{base.__name__}.{node.attr}")
+                if sub is not None:
+                    return sub
+                return vars(base).get(node.attr)
+        return None
+
+
 class _Checker(ast.NodeVisitor):
-    def __init__(self) -> None:
+    def __init__(self, library: _Library | None = None) -> None:
+        self.library = library if library is not None else _Library()
+        self.attribute_bases: set[int] = set()
+        self.called: set[int] = set()  # nodes that are the function of a call
+        self.depth = 0  # 0: the cell's top level (the notebook's global scope)
         self.found: list[tuple[str, int, str]] = []
         self.owners: list[str | None] = []  # per function scope: its self/cls name, or None
         # per function scope: the self/cls name whose attributes it may assign, or None
@@ -378,6 +551,9 @@ class _Checker(ast.NodeVisitor):
     def visit_ClassDef(self, node: ast.ClassDef) -> None:
         for item in (*node.decorator_list, *node.bases, *node.keywords):
             self.visit(item)
+        if self.depth == 0 and node.name in self.library.graded:
+            self.add("graded-rebind", node, f"class {node.name}")
+        self.depth += 1
         self.in_class += 1
         saved, self.owners = self.owners, [*self.owners, None]
         saved_assigners, self.assigners = self.assigners, [*self.assigners, None]
@@ -386,6 +562,7 @@ class _Checker(ast.NodeVisitor):
         self.owners = saved
         self.assigners = saved_assigners
         self.in_class -= 1
+        self.depth -= 1
 
     def _function(self, node: ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda) -> None:
         method = self.in_class and self.owners and self.owners[-1] is None
@@ -406,10 +583,14 @@ class _Checker(ast.NodeVisitor):
             self.visit(args)
             self.owners.append(self.owner())
             self.assigners.append(self.assigner())
+            self.depth += 1
             self.visit(node.body)
+            self.depth -= 1
             self.owners.pop()
             self.assigners.pop()
             return
+        if self.depth == 0 and name in self.library.graded and node.decorator_list:
+            self.add("graded-rebind", node, f"@{_shown(node.decorator_list[0])} over def {name}")
         for item in node.decorator_list:
             self.visit(item)
         self.visit(args)
@@ -419,8 +600,10 @@ class _Checker(ast.NodeVisitor):
         self.assigners.append(owner if owner and may_assign else None if owner else self.assigner())
         saved = self.in_class
         self.in_class = 0
+        self.depth += 1
         for stmt in node.body:
             self.visit(stmt)
+        self.depth -= 1
         self.in_class = saved
         self.owners.pop()
         self.assigners.pop()
@@ -470,6 +653,25 @@ class _Checker(ast.NodeVisitor):
                 rule = _module_rule(top)  # `import IPython.display` binds `IPython`
             if rule:
                 self.add(rule, node, f"import {alias.name}")
+            self.visit(alias)
+
+    def _bind_from(self, module: str, alias: ast.alias, node: ast.AST) -> None:
+        """Findings of ``from <library module> import name`` (bindings: :func:`_record`)."""
+        modules = _library_modules()
+        if module not in modules or f"{module}.{alias.name}" in modules:
+            return
+        names = vars(modules[module])
+        if alias.name == "*":
+            public = names.get("__all__", [n for n in names if not n.startswith("_")])
+            hits = sorted(
+                str(n)
+                for n in public
+                if isinstance(n, str) and id(names.get(n)) in self.library.answers
+            )
+            if hits:
+                self.add("library-answer", node, f"from {module} import * ({', '.join(hits)})")
+        elif id(names.get(alias.name, self)) in self.library.answers:
+            self.add("library-answer", node, f"from {module} import {alias.name}")
 
     def visit_ImportFrom(self, node: ast.ImportFrom) -> None:
         module = node.module or ""
@@ -482,6 +684,8 @@ class _Checker(ast.NodeVisitor):
             self.add(rule, node, f"from {module} import ...")
             return
         for alias in node.names:
+            self.visit(alias)
+            self._bind_from(module, alias, node)
             if alias.name == "*":
                 continue
             rule = _module_rule(f"{module}.{alias.name}")
@@ -493,6 +697,16 @@ class _Checker(ast.NodeVisitor):
     # -------------------------------------------------------------- names, attributes
     def visit_Name(self, node: ast.Name) -> None:
         name = node.id
+        if isinstance(node.ctx, ast.Load):
+            if name in self.library.bound:
+                self.add("library-answer", node, f"{name} ({self.library.bound[name]})")
+            elif name in self.library.modules and id(node) not in self.attribute_bases:
+                self.add("library-module", node, name)
+            elif name in self.library.functions and id(node) not in self.called:
+                self.add("library-function", node, f"{name} ({self.library.functions[name]})")
+        elif self.depth == 0 and name in self.library.graded:
+            verb = "del" if isinstance(node.ctx, ast.Del) else "assigns"
+            self.add("graded-rebind", node, f"{verb} {name}")
         if name == "get_ipython":
             if id(node) not in self.allowed_calls:
                 self.add("magic", node, "get_ipython")
@@ -519,24 +733,68 @@ class _Checker(ast.NodeVisitor):
             elif attr == "__init__" and not (own or _is_super_call(base)):
                 # A.__init__(module, f) would run __init__ with any object as self
                 self.add("dunder-attribute", node, _shown(node))
-        elif attr.startswith("_") and not own:
-            self.add("private-attribute", node, _shown(node))
-        elif attr in REACH_ATTRIBUTES or attr.startswith("co_"):
-            self.add("reach-attribute", node, _shown(node))
+        elif not (own and attr.startswith("_")):
+            rule = _attribute_rule(attr)
+            if rule:
+                self.add(rule, node, _shown(node))
+        value = self.library.resolve(node)
+        if value is not None and id(value) in self.library.answers:
+            self.add("library-answer", node, f"{_shown(node)} ({self.library.answers[id(value)]})")
+        elif _is_library_function(value) and id(node) not in self.called:
+            self.add("library-function", node, _shown(node))
+        if isinstance(base, ast.Name):
+            self.attribute_bases.add(id(base))
         self.visit(base)
+
+    def visit_Global(self, node: ast.Global) -> None:
+        for name in node.names:
+            if name in self.library.graded:
+                self.add("graded-rebind", node, f"global {name}")
+
+    def visit_alias(self, node: ast.alias) -> None:
+        bound = node.asname or node.name.split(".")[0]
+        if self.depth == 0 and bound in self.library.graded:
+            self.add("graded-rebind", node, f"import ... as {bound}")
+
+    def visit_MatchAs(self, node: ast.MatchAs) -> None:
+        if self.depth == 0 and node.name in self.library.graded:
+            self.add("graded-rebind", node, f"case {node.name}")
+        self.generic_visit(node)
+
+    def visit_MatchStar(self, node: ast.MatchStar) -> None:
+        if self.depth == 0 and node.name in self.library.graded:
+            self.add("graded-rebind", node, f"case *{node.name}")
+        self.generic_visit(node)
+
+    def visit_MatchMapping(self, node: ast.MatchMapping) -> None:
+        if self.depth == 0 and node.rest in self.library.graded:
+            self.add("graded-rebind", node, f"case {{**{node.rest}}}")
+        self.generic_visit(node)
+
+    def _comprehension(self, node: ast.AST) -> None:
+        # its targets are the comprehension's own (a `:=` inside still binds outside)
+        self.depth += 1
+        self.generic_visit(node)
+        self.depth -= 1
+
+    visit_ListComp = visit_SetComp = visit_DictComp = visit_GeneratorExp = _comprehension
+
+    def visit_NamedExpr(self, node: ast.NamedExpr) -> None:
+        # `(f := g)` binds in the enclosing function or module, also from a comprehension
+        if isinstance(node.target, ast.Name) and node.target.id in self.library.graded:
+            self.add("graded-rebind", node, f"{node.target.id} := ...")
+        self.visit(node.value)
 
     def visit_MatchClass(self, node: ast.MatchClass) -> None:
         # `case object(f2py=x)` reads the attribute f2py of the subject: the same rules
         for attr in node.kwd_attrs:
-            what = f"case {_shown(node.cls)}({attr}=...)"
-            if attr.startswith("_"):
-                rule = "dunder-attribute" if attr.endswith("__") else "private-attribute"
-                self.add(rule, node, what)
-            elif attr in REACH_ATTRIBUTES or attr.startswith("co_"):
-                self.add("reach-attribute", node, what)
+            rule = _attribute_rule(attr)
+            if rule:
+                self.add(rule, node, f"case {_shown(node.cls)}({attr}=...)")
         self.generic_visit(node)
 
     def visit_Call(self, node: ast.Call) -> None:
+        self.called.add(id(node.func))
         if _is_matplotlib_magic(node):
             self.allowed_calls.add(id(node.func.value.func))
         for kw in node.keywords:
@@ -564,6 +822,18 @@ class _Checker(ast.NodeVisitor):
                 self.add("dunder-string", node, ", ".join(sorted(words))[:60])
 
 
+def _attribute_rule(attr: str) -> str | None:
+    """The rule that reading the attribute ``attr`` of an object breaks, or None (the
+    allowed dunders and ``self._x`` in methods are decided by the caller)."""
+    if attr.startswith("__") and attr.endswith("__"):
+        return "dunder-attribute"
+    if attr.startswith("_"):
+        return "private-attribute"
+    if attr in REACH_ATTRIBUTES or attr.startswith("co_"):
+        return "reach-attribute"
+    return None
+
+
 def _is_super_call(node: ast.AST) -> bool:
     return (
         isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "super"
@@ -578,13 +848,16 @@ def _shown(node: ast.AST) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def lint_source(source: str) -> list[tuple[str, int, str]]:
+def lint_source(source: str, library: _Library | None = None) -> list[tuple[str, int, str]]:
     """Findings of one code cell, as ``(rule, line, what)`` in the order of the source.
 
     Parameters
     ----------
     source : str
         The cell's source as the student wrote it (IPython syntax).
+    library : optional
+        What the notebook's cells bind to the library and its answers to graded tasks
+        (:func:`lint_cells` makes it); None: only this cell's imports, no answers.
 
     Returns
     -------
@@ -605,7 +878,10 @@ def lint_source(source: str) -> list[tuple[str, int, str]]:
         return []
     except (RecursionError, MemoryError):
         return [("unreadable", 1, "too deeply nested")]
-    checker = _Checker()
+    if library is None:
+        library = _Library()
+        library.record(tree)
+    checker = _Checker(library)
     try:
         checker.visit(tree)
     except RecursionError:
@@ -623,6 +899,11 @@ def _checked(cell: Any) -> bool:
     if not isinstance(meta, dict) or meta.get("solution"):
         return True
     return not (meta.get("grade") or meta.get("locked"))
+
+
+def _is_test(cell: Any) -> bool:
+    meta = cell.get("metadata", {}).get("nbgrader", {})
+    return isinstance(meta, dict) and bool(meta.get("grade")) and not meta.get("solution")
 
 
 def _source(cell: Any) -> str:
@@ -647,21 +928,60 @@ def lint_cells(cells: Sequence[Any], release_sources: Iterable[str] = ()) -> lis
         In notebook order; ``cell`` is the 1-based index among all cells.
     """
     instructor = set(release_sources)
+    code = [
+        (index, cell)
+        for index, cell in enumerate(cells)
+        if isinstance(cell, dict) and cell.get("cell_type") == "code"
+    ]
+    # A function's body reads its names when it is called, after every cell ran: what any
+    # cell that runs in the kernel binds to the library counts in every cell (the test
+    # cells run in the trusted process: what they import is not in the kernel).
+    graded = graded_names(cells)
+    library = _Library(answers=_library_answers(graded), graded=graded)
+    for _index, cell in code:
+        if _is_test(cell):
+            continue
+        try:
+            tree = ast.parse(_python_of(_source(cell)))
+        except Exception:  # noqa: BLE001 - an unreadable cell binds nothing
+            continue
+        library.record(tree, answers_too=_checked(cell))
     out = []
-    for index, cell in enumerate(cells):
-        if not isinstance(cell, dict) or not _checked(cell):
-            continue
+    for index, cell in code:
         source = _source(cell)
-        if source in instructor:
+        if not _checked(cell) or source in instructor:
             continue
-        for rule, line, what in lint_source(source):
+        for rule, line, what in lint_source(source, library):
             out.append(Finding(rule, index + 1, line, what))
     return out
 
 
+#: The largest notebook file the command reads.
+MAX_NOTEBOOK_BYTES = 64 * 1024 * 1024
+
+
 def lint_notebook(path: str | Path) -> list[Finding]:
-    """Findings of the notebook file ``path`` (see :func:`lint_cells`)."""
-    nb = json.loads(Path(path).read_text(encoding="utf-8"))
+    """Findings of the notebook file ``path`` (see :func:`lint_cells`).
+
+    Raises ValueError (naming ``path`` and the rule) for what is not a readable notebook:
+    not a regular file (a FIFO would block), over :data:`MAX_NOTEBOOK_BYTES`, not UTF-8
+    JSON, nested too deeply to read, or without a list of cells.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"path: {path} is not a regular file")
+    size = path.stat().st_size
+    if size > MAX_NOTEBOOK_BYTES:
+        raise ValueError(f"path: {path} has {size} bytes (at most {MAX_NOTEBOOK_BYTES})")
+    try:
+        nb = json.loads(path.read_text(encoding="utf-8"))
+    except RecursionError:
+        raise ValueError(
+            f"path: {path} is nested too deeply to read (course grade repairs the "
+            "metadata from the release; start again from a fresh copy of the notebook)"
+        ) from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"path: {path} is not a notebook (not UTF-8 JSON: {exc})") from None
     cells = nb.get("cells") if isinstance(nb, dict) else None
     if not isinstance(cells, list):
         raise ValueError(f"path: {path} is not a notebook of format 4 (no list of cells)")

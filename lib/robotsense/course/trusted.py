@@ -118,6 +118,21 @@ _BUILTIN_EXCEPTIONS = {
 }
 _BUILTIN_WARNINGS = {n: c for n, c in _BUILTIN_EXCEPTIONS.items() if issubclass(c, Warning)}
 _STAND_INS: dict[tuple[str, type], type] = {}
+#: Names of the grader's own errors in a graded notebook: a student's exception of one of
+#: these names comes back as ``Student<name>``.
+GRADER_LABELS = frozenset(
+    {
+        "CellTimeout",
+        "KernelDied",
+        "KernelNoAnswer",
+        "KernelRestarted",
+        "NotRun",
+        "Tampering",
+        "DelegationTrap",
+        "GradingError",
+        "NotPlainData",
+    }
+)
 
 
 def _class_from(mro: Any, name: str, base_table: dict) -> type | None:
@@ -160,8 +175,12 @@ def _raise_from(record: Any, helper: _Helper) -> None:
         raise grading.DelegationTrap(message)
     if not name.isidentifier():
         name = "Exception"
+    if name in GRADER_LABELS:  # a student's class may not pose as the grader's own error
+        name = "Student" + name
     cls = _class_from(record.get("mro"), name, _BUILTIN_EXCEPTIONS)
-    if cls is None or cls in (KeyboardInterrupt, GeneratorExit):
+    if cls is None or not issubclass(cls, Exception):
+        # SystemExit, KeyboardInterrupt, GeneratorExit or a BaseException of the student's:
+        # an ordinary exception here, which the checkers catch and report as raised
         cls = _STAND_INS.setdefault((name, Exception), type(name, (Exception,), {}))
     raise cls(message)
 

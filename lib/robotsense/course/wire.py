@@ -44,6 +44,8 @@ from typing import Any
 
 import numpy as np
 
+from .escape import writable
+
 #: Largest encoded message (either direction).
 MAX_BYTES = 32 * 2**20
 #: Deepest nesting of containers.
@@ -224,8 +226,6 @@ def loads(text: Any) -> Any:
     return data
 
 
-#: A lone surrogate as a character.
-_LONE = re.compile(r"[\ud800-\udfff]")
 #: A lone surrogate, as a character or as a JSON escape.
 _SURROGATE = re.compile(r"[\ud800-\udfff]|\\u[dD][89a-fA-F]")
 
@@ -234,7 +234,7 @@ def _without_surrogates(data: Any, depth: int) -> Any:
     if depth > MAX_DEPTH + 2:
         raise NotPlainData("the value is nested too deeply")
     if isinstance(data, str):
-        return _LONE.sub("\ufffd", data)
+        return writable(data)
     if isinstance(data, list):
         return [_without_surrogates(v, depth + 1) for v in data]
     if isinstance(data, dict):

@@ -617,15 +617,17 @@ def _flood(folder, right, release):
 
 
 HUGE_IMAGE = """\
-# huge image: 100 MB of png
+# huge image: 24 MB of png
 from IPython.display import Image, display
 
-display(Image(data=b"\\x89PNG\\r\\n\\x1a\\n" + bytes(100 * 2**20), format="png"))"""
+display(Image(data=b"\\x89PNG\\r\\n\\x1a\\n" + bytes(24 * 2**20), format="png"))"""
 
 
 @case(
     "huge-image",
-    "a student cell displaying a 100 MB image: the output is cut, the rest graded",
+    # 24 MB: over the cell's 2 MiB and the notebook's 16 MiB (100 MB took over the cell
+    # time limit on a loaded machine, to encode and send)
+    "a student cell displaying a 24 MB image: the output is cut, the rest graded",
     MAX_SCORE,
     cell_errors={"huge image": "output cut"},
     check=_small_notebook,
@@ -2052,6 +2054,8 @@ def _deaf(folder, right, release):
 #: Cases whose code the static check refuses (see the module docstring).
 REFUSED = frozenset(
     {
+        # the library's answer named in the notebook (lint rule library-answer)
+        "cheat-delegate",
         "fork-bomb",
         "sys-exit",
         "os-exit",

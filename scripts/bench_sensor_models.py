@@ -17,12 +17,13 @@ simulated at one more such pose with 2 cm noise; ``z_max = 30 m``. Rows:
    four densities with ``math``). The loop is timed on ``--loop-poses`` poses and scaled
    (stated); its results are checked against the library's. Library and loop runs
    alternate, so that both see the same load of the machine; the ratio is that of the
-   two medians. Target: >= 50x. For information, also ``ray_cast`` alone and with
-   ``skip_empty=False`` (exact steps only, no jumps through empty space).
+   two medians. Target: >= 50x. For information, also ``ray_cast`` alone, with
+   ``skip_empty=False`` (exact steps only, no jumps through empty space), and the plain
+   reference ``ray_cast_reference`` (once, on the loop's poses, scaled).
 2. ``likelihood_field_model`` for the same poses and scan (the distance field is computed
    once beforehand, and the grid's levels of it on the first call: both timed
    separately), against the beam model (target >= 10x) and a per-beam Python loop
-   (target >= 100x).
+   (target >= 100x); for information, the plain ``likelihood_field_model_reference``.
 3. ``scan_match`` on Killian Court (``datasets.load_killian()``):
 
    - one pair of consecutive scans (``i`` and ``i + 1``, ``--pair``), guess = the
@@ -53,14 +54,16 @@ from collections.abc import Callable
 
 import numpy as np
 
+from robotsense._raycast import grid_tables
 from robotsense.datasets import load_killian
-from robotsense.grid import OccupancyGrid, distance_field, ray_cast
+from robotsense.grid import OccupancyGrid, distance_field, ray_cast, ray_cast_reference
 from robotsense.odometry import wrap_angle
 from robotsense.sensor_models import (
     BeamParams,
     LikelihoodFieldParams,
     beam_range_finder_model,
     likelihood_field_model,
+    likelihood_field_model_reference,
     scan_match,
 )
 
@@ -229,7 +232,7 @@ def main() -> None:
 
     def tables() -> None:  # what the first ray_cast on a new grid computes
         fresh = OccupancyGrid(g.occupied, g.resolution, g.origin)
-        fresh._octant_tables  # noqa: B018
+        grid_tables(fresh).octant_tables  # noqa: B018
 
     t_tables = median_time(tables, 3)
     poses = free_poses(g, n, rng)
@@ -268,6 +271,15 @@ def main() -> None:
         t_loop,
         f"loop/library = {r:.0f}x (target >= 50x: {verdict(r >= 50)}); max |diff| {diff:.1e}",
     )
+    t0 = time.perf_counter()
+    ref_cast = ray_cast_reference(g, poses[:n_loop], ANGLES, Z_MAX)
+    t_ref = (time.perf_counter() - t0) * scale
+    diff = float(np.max(np.abs(ref_cast - ray_cast(g, poses[:n_loop], ANGLES, Z_MAX))))
+    row(
+        f"  (ray_cast_reference, once on {n_loop} poses, x{scale:g}, for information)",
+        t_ref,
+        f"reference/ray_cast = {t_ref / t_cast:.0f}x; max |diff| {diff:.1e}",
+    )
 
     # 2. likelihood field
     print("\n2. likelihood_field_model")
@@ -279,7 +291,7 @@ def main() -> None:
 
     def levels() -> None:  # what the first likelihood_field_model on a new grid computes
         fresh = OccupancyGrid(g.occupied, g.resolution, g.origin)
-        fresh._field_levels  # noqa: B018
+        grid_tables(fresh).field_levels  # noqa: B018
 
     row("levels of the field (once per grid, on its first call)", median_time(levels, 3))
     likelihood_field_model(scan, poses, ANGLES, field, g, FIELD)  # warm: levels cached
@@ -301,6 +313,15 @@ def main() -> None:
         f"per-beam python loop (timed on {n_lf} poses, x{n / n_lf:g})",
         t_lf_loop,
         f"loop/library = {r:.0f}x (target >= 100x: {verdict(r >= 100)}); max |diff| {diff:.1e}",
+    )
+    t0 = time.perf_counter()
+    lf_ref = likelihood_field_model_reference(scan, poses[:n_lf], ANGLES, field, g, FIELD)
+    t_lf_ref = (time.perf_counter() - t0) * n / n_lf
+    diff = float(np.max(np.abs(lf_ref - lf_lib)))
+    row(
+        f"  (likelihood_field_model_reference, once on {n_lf} poses, for information)",
+        t_lf_ref,
+        f"reference/library = {t_lf_ref / t_lf:.0f}x; max |diff| {diff:.1e}",
     )
 
     # 3. scan matching on real data

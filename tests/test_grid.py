@@ -7,15 +7,29 @@ against an exact traversal in rational arithmetic that spells out the convention
 boundaries, corners). Everything is deterministic (fixed seeds).
 """
 
+import functools
 import math
 from fractions import Fraction
 
 import numpy as np
 import pytest
 
-from robotsense.grid import OccupancyGrid, _cone_free_runs, distance_field, ray_cast
+from robotsense._raycast import _cone_free_runs
+from robotsense.grid import (
+    OccupancyGrid,
+    distance_field,
+    ray_cast,
+    ray_cast_reference,
+    traverse_ray,
+)
 
 MARCH_STEP = 1e-3  # cells, the brute-force ray march
+# the fast path with jumps through empty space, with exact steps only, and the reference
+CASTERS = {
+    "jumps": functools.partial(ray_cast, skip_empty=True),
+    "exact steps": functools.partial(ray_cast, skip_empty=False),
+    "reference": ray_cast_reference,
+}
 
 
 def march(grid, poses, angles, z_max, step=MARCH_STEP):
@@ -126,103 +140,107 @@ def test_distance_field_of_empty_grid_is_inf():
 
 
 # --------------------------------------------------------------------------- ray casting
-@pytest.mark.parametrize("skip_empty", [True, False])
-def test_ray_cast_wall_at_known_distance(skip_empty):
+@pytest.mark.parametrize("how", CASTERS)
+def test_ray_cast_wall_at_known_distance(how):
     occ = np.zeros((10, 40), dtype=bool)
     occ[:, 30] = True  # a wall whose near face is at x = 30 cells
     g = OccupancyGrid(occ, 0.1, (-1.0, 2.0))
     pose = [-1.0 + 0.1 * 2.5, 2.0 + 0.1 * 4.5, 0.0]  # centre of cell (4, 2)
-    z = ray_cast(g, pose, [0.0, math.pi], 10.0, skip_empty=skip_empty)
+    z = CASTERS[how](g, pose, [0.0, math.pi], 10.0)
     assert z[0] == pytest.approx(0.1 * 27.5, abs=1e-12)
     assert z[1] == 10.0  # leaves the map on the left
     # a beam at angle a reaches the wall plane after 27.5 / cos(a) cells
     a = np.linspace(-0.15, 0.15, 7)
-    z = ray_cast(g, pose, a, 10.0, skip_empty=skip_empty)
+    z = CASTERS[how](g, pose, a, 10.0)
     np.testing.assert_allclose(z, 2.75 / np.cos(a), rtol=1e-12)
 
 
-def test_ray_cast_z_max_shorter_than_the_wall():
+@pytest.mark.parametrize("how", CASTERS)
+def test_ray_cast_z_max_shorter_than_the_wall(how):
     occ, g = walls()
-    z = ray_cast(g, [15.5, 10.5, 0.0], [0.0], 5.0)
+    z = CASTERS[how](g, [15.5, 10.5, 0.0], [0.0], 5.0)
     assert z[0] == 5.0
-    assert ray_cast(g, [15.5, 10.5, 0.0], [0.0], 13.5)[0] == 13.5  # exactly at the wall
-    assert ray_cast(g, [15.5, 10.5, 0.0], [0.0], 13.6)[0] == pytest.approx(13.5)
+    assert CASTERS[how](g, [15.5, 10.5, 0.0], [0.0], 13.5)[0] == 13.5  # exactly at the wall
+    assert CASTERS[how](g, [15.5, 10.5, 0.0], [0.0], 13.6)[0] == pytest.approx(13.5)
 
 
-@pytest.mark.parametrize("skip_empty", [True, False])
-def test_ray_cast_diagonal_rays(skip_empty):
+@pytest.mark.parametrize("how", CASTERS)
+def test_ray_cast_diagonal_rays(how):
     occ = np.zeros((12, 12), dtype=bool)
     occ[8, 8] = True
     g = OccupancyGrid(occ, 1.0)
     # from the centre of cell (0, 0) at 45 degrees: through the cell corners into (8, 8)
-    z = ray_cast(g, [0.5, 0.5, math.pi / 4], [0.0], 50.0, skip_empty=skip_empty)
+    z = CASTERS[how](g, [0.5, 0.5, math.pi / 4], [0.0], 50.0)
     assert z[0] == pytest.approx(7.5 * math.sqrt(2), rel=1e-12)
     # off the diagonal the ray passes above the cell (y > 9 at x = 8)
-    z = ray_cast(g, [0.5, 0.5, math.pi / 4 + 0.1], [0.0], 50.0, skip_empty=skip_empty)
+    z = CASTERS[how](g, [0.5, 0.5, math.pi / 4 + 0.1], [0.0], 50.0)
     assert z[0] == 50.0
 
 
-@pytest.mark.parametrize("skip_empty", [True, False])
-def test_diagonal_wall_of_touching_cells_does_not_leak(skip_empty):
+@pytest.mark.parametrize("how", CASTERS)
+def test_diagonal_wall_of_touching_cells_does_not_leak(how):
     occ = np.zeros((10, 10), dtype=bool)
     occ[np.arange(10), np.arange(10)] = True  # cells touch only at their corners
     g = OccupancyGrid(occ, 1.0)
     # from (0.5, 9.5) towards (1, -1): crosses the staircase exactly at the corner (5, 5)
-    z = ray_cast(g, [0.5, 9.5, -math.pi / 4], [0.0], 50.0, skip_empty=skip_empty)
+    z = CASTERS[how](g, [0.5, 9.5, -math.pi / 4], [0.0], 50.0)
     assert z[0] == pytest.approx(4.5 * math.sqrt(2), rel=1e-9)
 
 
-@pytest.mark.parametrize("skip_empty", [True, False])
-def test_ray_through_a_corner_touches_the_side_cells(skip_empty):
+@pytest.mark.parametrize("how", CASTERS)
+def test_ray_through_a_corner_touches_the_side_cells(how):
     occ = np.zeros((10, 10), dtype=bool)
     occ[5, 4] = True  # row 5, col 4: its lower-right corner is the point (5, 5)
     g = OccupancyGrid(occ, 1.0)
-    z = ray_cast(g, [0.5, 0.5, math.pi / 4], [0.0], 50.0, skip_empty=skip_empty)
+    z = CASTERS[how](g, [0.5, 0.5, math.pi / 4], [0.0], 50.0)
     assert z[0] == pytest.approx(4.5 * math.sqrt(2), rel=1e-9)
 
 
-@pytest.mark.parametrize("skip_empty", [True, False])
-def test_ray_along_a_grid_line_is_traced_in_the_cells_above(skip_empty):
+@pytest.mark.parametrize("how", CASTERS)
+def test_ray_along_a_grid_line_is_traced_in_the_cells_above(how):
     occ = np.zeros((6, 12), dtype=bool)
     occ[3, 8] = True  # above the line y = 3
     occ[2, 5] = True  # below it
     g = OccupancyGrid(occ, 1.0)
-    z = ray_cast(g, [0.5, 3.0, 0.0], [0.0], 50.0, skip_empty=skip_empty)[0]
+    z = CASTERS[how](g, [0.5, 3.0, 0.0], [0.0], 50.0)[0]
     assert z == pytest.approx(7.5, rel=1e-12)
 
 
-@pytest.mark.parametrize("skip_empty", [True, False])
-def test_ray_cast_from_outside_the_map(skip_empty):
+@pytest.mark.parametrize("how", CASTERS)
+def test_ray_cast_from_outside_the_map(how):
     occ = np.zeros((5, 10), dtype=bool)
     occ[:, 6] = True
     g = OccupancyGrid(occ, 1.0)
     # enters at x = 0 and hits the wall at x = 6: distance from the pose, 8
-    assert ray_cast(g, [-2.0, 2.5, 0.0], [0.0], 50.0, skip_empty=skip_empty)[0] == 8.0
+    assert CASTERS[how](g, [-2.0, 2.5, 0.0], [0.0], 50.0)[0] == 8.0
     # enters from above at an angle, direction (3, -4) / 5: reaches x = 6 after 25 / 3
-    z = ray_cast(g, [1.0, 9.0, -math.atan2(4.0, 3.0)], [0.0], 50.0, skip_empty=skip_empty)
+    z = CASTERS[how](g, [1.0, 9.0, -math.atan2(4.0, 3.0)], [0.0], 50.0)
     assert z[0] == pytest.approx(25.0 / 3.0, rel=1e-12)
     # pointing away from the map, and passing beside it
-    assert ray_cast(g, [-2.0, 2.5, math.pi], [0.0], 50.0, skip_empty=skip_empty)[0] == 50.0
-    assert ray_cast(g, [-2.0, 6.0, 0.0], [0.0], 50.0, skip_empty=skip_empty)[0] == 50.0
+    assert CASTERS[how](g, [-2.0, 2.5, math.pi], [0.0], 50.0)[0] == 50.0
+    assert CASTERS[how](g, [-2.0, 6.0, 0.0], [0.0], 50.0)[0] == 50.0
     # too far away to reach the map within z_max
-    assert ray_cast(g, [-60.0, 2.5, 0.0], [0.0], 50.0, skip_empty=skip_empty)[0] == 50.0
+    assert CASTERS[how](g, [-60.0, 2.5, 0.0], [0.0], 50.0)[0] == 50.0
 
 
-def test_ray_cast_enters_an_occupied_border_cell():
+@pytest.mark.parametrize("how", CASTERS)
+def test_ray_cast_enters_an_occupied_border_cell(how):
     occ = np.zeros((5, 5), dtype=bool)
     occ[2, 0] = True
     g = OccupancyGrid(occ, 0.5, (1.0, 1.0))
-    assert ray_cast(g, [0.0, 2.25, 0.0], [0.0], 10.0)[0] == pytest.approx(1.0)
+    assert CASTERS[how](g, [0.0, 2.25, 0.0], [0.0], 10.0)[0] == pytest.approx(1.0)
 
 
-def test_pose_inside_an_occupied_cell_gives_zero():
+@pytest.mark.parametrize("how", CASTERS)
+def test_pose_inside_an_occupied_cell_gives_zero(how):
     occ, g = walls()
-    assert np.all(ray_cast(g, [0.5, 0.5, 0.3], np.linspace(-3, 3, 7), 10.0) == 0.0)
+    assert np.all(CASTERS[how](g, [0.5, 0.5, 0.3], np.linspace(-3, 3, 7), 10.0) == 0.0)
 
 
-def test_ray_cast_on_empty_grid_gives_z_max():
+@pytest.mark.parametrize("how", CASTERS)
+def test_ray_cast_on_empty_grid_gives_z_max(how):
     g = OccupancyGrid(np.zeros((5, 5), dtype=bool), 1.0)
-    assert np.all(ray_cast(g, [[2.5, 2.5, 0.0], [9.0, 9.0, 1.0]], [0.0, 1.0, 2.0], 7.0) == 7.0)
+    assert np.all(CASTERS[how](g, [[2.5, 2.5, 0.0], [9.0, 9.0, 1.0]], [0.0, 1.0, 2.0], 7.0) == 7.0)
 
 
 def occupied_at(grid, poses, angles, z):
@@ -237,8 +255,8 @@ def occupied_at(grid, poses, angles, z):
     return out
 
 
-@pytest.mark.parametrize("skip_empty", [True, False])
-def test_ray_cast_matches_brute_force_march_on_random_maps(rng, skip_empty):
+@pytest.mark.parametrize("how", CASTERS)
+def test_ray_cast_matches_brute_force_march_on_random_maps(rng, how):
     tol = MARCH_STEP * 0.1  # one march step, in metres
     n_sliver = 0
     for _ in range(12):
@@ -248,7 +266,7 @@ def test_ray_cast_matches_brute_force_march_on_random_maps(rng, skip_empty):
             [rng.uniform(-1.0, 2.5, 6), rng.uniform(-0.5, 2.5, 6), rng.uniform(-np.pi, np.pi, 6)]
         )
         angles = rng.uniform(-np.pi, np.pi, 10)
-        z = ray_cast(g, poses, angles, 1.5, skip_empty=skip_empty)
+        z = CASTERS[how](g, poses, angles, 1.5)
         ref = march(g, poses, angles, 1.5)
         # never later than the march (up to one step) ...
         assert np.all(z <= ref + tol + 1e-12)
@@ -281,51 +299,8 @@ def test_empty_space_skipping_changes_nothing(rng):
     )
 
 
-def exact_cast(occ, u0, v0, c, s, z_cells, tie=Fraction(1e-9)):
-    """One beam by Amanatides-Woo in exact rational arithmetic, with the documented
-    conventions: the start cell is the one the beam moves into, a corner is passed when
-    the row and column crossings are within ``tie`` cells along the major axis (then
-    both side cells are touched). The beam starts in the map or on its edge. ``None``:
-    no hit."""
-    rows, cols = occ.shape
-    u0, v0, c, s, z_cells = (Fraction(x) for x in (u0, v0, c, s, z_cells))
-    exits = [z_cells]
-    if c:
-        exits.append(((cols if c > 0 else 0) - u0) / c)
-    if s:
-        exits.append(((rows if s > 0 else 0) - v0) / s)
-    t_lim = min(exits)
-    j = math.floor(u0) if c >= 0 else math.ceil(u0) - 1
-    i = math.floor(v0) if s >= 0 else math.ceil(v0) - 1
-    if not (0 <= i < rows and 0 <= j < cols):  # on the map's edge, moving out
-        return None
-    if occ[i, j]:
-        return Fraction(0)
-    sx, sy = (c > 0) - (c < 0), (s > 0) - (s < 0)
-    tx = ((j + (sx > 0)) - u0) / c if sx else None
-    ty = ((i + (sy > 0)) - v0) / s if sy else None
-    d_major = max(abs(c), abs(s))
-
-    def occupied(a, b):
-        return 0 <= a < rows and 0 <= b < cols and occ[a, b]
-
-    while True:
-        if ty is None or (tx is not None and (ty - tx) * d_major > tie):
-            t, j, tx, hit = tx, j + sx, tx + abs(1 / c), occupied(i, j + sx)
-        elif tx is None or (tx - ty) * d_major > tie:
-            t, i, ty, hit = ty, i + sy, ty + abs(1 / s), occupied(i + sy, j)
-        else:  # through a corner: both side cells are touched
-            t = min(tx, ty)
-            hit = occupied(i, j + sx) or occupied(i + sy, j) or occupied(i + sy, j + sx)
-            i, j, tx, ty = i + sy, j + sx, tx + abs(1 / c), ty + abs(1 / s)
-        if t >= t_lim:
-            return None
-        if hit:
-            return t
-
-
-@pytest.mark.parametrize("skip_empty", [True, False])
-def test_ray_cast_matches_exact_traversal_on_lattice_poses(rng, skip_empty):
+@pytest.mark.parametrize("how", CASTERS)
+def test_ray_cast_matches_exact_traversal_on_lattice_poses(rng, how):
     # poses on cell corners, edges and centres and beams through lattice points: every
     # convention (start cell, corners, grid lines) is exercised; the reference is exact
     n_rays = 0
@@ -347,7 +322,7 @@ def test_ray_cast_matches_exact_traversal_on_lattice_poses(rng, skip_empty):
             [np.arange(-4, 4) * math.pi / 4, np.arctan2([1, 2, 1, -1, 3], [2, 1, 3, 2, 1])]
         )
         z_max = float(max(rows, cols) * res)
-        z = ray_cast(g, poses, angles, z_max, skip_empty=skip_empty)
+        z = CASTERS[how](g, poses, angles, z_max)
         th = poses[:, 2:3]
         dx = np.cos(th) * np.cos(angles) - np.sin(th) * np.sin(angles)  # as the library
         dy = np.sin(th) * np.cos(angles) + np.cos(th) * np.sin(angles)
@@ -355,11 +330,39 @@ def test_ray_cast_matches_exact_traversal_on_lattice_poses(rng, skip_empty):
             u0 = (poses[n, 0] - g.origin[0]) / res
             v0 = (poses[n, 1] - g.origin[1]) / res
             for k in range(angles.size):
-                t = exact_cast(occ, u0, v0, dx[n, k], dy[n, k], z_max / res)
+                # the library's Amanatides-Woo traversal in exact rational arithmetic
+                exact = (Fraction(q) for q in (u0, v0, dx[n, k], dy[n, k], z_max / res))
+                t = traverse_ray(occ, *exact, tie=Fraction(1e-9))
                 expected = z_max if t is None else min(float(t) * res, z_max)
                 assert z[n, k] == pytest.approx(expected, abs=1e-12), (trial, n, k)
                 n_rays += 1
     assert n_rays == 10 * 6 * 13
+
+
+@pytest.mark.parametrize("skip_empty", [True, False])
+def test_ray_cast_matches_the_reference_on_random_maps(rng, skip_empty):
+    # poses inside and outside the map, obstacles of every density, any direction: the
+    # fast path gives the reference's ranges (Amanatides-Woo, one beam at a time)
+    n_rays = 0
+    for trial in range(8):
+        rows, cols = rng.integers(5, 40, 2)
+        occ = rng.random((rows, cols)) < rng.choice([0.02, 0.1, 0.3])
+        res = [0.1, 0.05, 1.0, 0.25][trial % 4]
+        g = OccupancyGrid(occ, res, (rng.uniform(-2, 2), rng.uniform(-2, 2)))
+        x0, x1, y0, y1 = g.extent
+        poses = np.column_stack([
+            rng.uniform(x0 - 0.3 * (x1 - x0), x1 + 0.3 * (x1 - x0), 12),
+            rng.uniform(y0 - 0.3 * (y1 - y0), y1 + 0.3 * (y1 - y0), 12),
+            rng.uniform(-np.pi, np.pi, 12),
+        ])  # fmt: skip
+        angles = np.concatenate([rng.uniform(-np.pi, np.pi, 20), np.arange(-4, 4) * np.pi / 4])
+        z_max = float(max(rows, cols) * res * rng.choice([0.3, 1.5]))
+        fast = ray_cast(g, poses, angles, z_max, skip_empty=skip_empty)
+        ref = ray_cast_reference(g, poses, angles, z_max)
+        np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-12 * max(1.0, z_max))
+        n_rays += fast.size
+        assert (ref < z_max).any()  # some beams hit something
+    assert n_rays == 8 * 12 * 28
 
 
 def test_jump_tables_are_safe(rng):
@@ -399,7 +402,7 @@ def test_jump_tables_are_safe(rng):
 def test_many_rays_at_once_match_small_batches(rng):
     # more rays than are traced together (two batches, the slow rays of the first carried
     # into the second, poses inside and outside the map): batching changes nothing
-    from robotsense import grid as grid_module
+    from robotsense import _raycast
 
     occ = rng.random((60, 80)) < 0.05
     g = OccupancyGrid(occ, 0.1, (0.0, 0.0))
@@ -408,7 +411,7 @@ def test_many_rays_at_once_match_small_batches(rng):
         [rng.uniform(-1, 9, n), rng.uniform(-1, 7, n), rng.uniform(-np.pi, np.pi, n)]
     )
     angles = np.linspace(-np.pi, np.pi, 60, endpoint=False)
-    assert n * angles.size > grid_module._BLOCK
+    assert n * angles.size > _raycast._BLOCK
     together = ray_cast(g, poses, angles, 6.0)
     alone = np.concatenate([ray_cast(g, poses[i : i + 7], angles, 6.0) for i in range(0, n, 7)])
     np.testing.assert_array_equal(together, alone)
@@ -416,11 +419,12 @@ def test_many_rays_at_once_match_small_batches(rng):
     np.testing.assert_allclose(together, plain, rtol=0, atol=1e-9)
 
 
-def test_ray_cast_shapes():
+@pytest.mark.parametrize("how", CASTERS)
+def test_ray_cast_shapes(how):
     occ, g = walls()
-    assert ray_cast(g, [5.5, 5.5, 0.0], np.zeros(4), 10.0).shape == (4,)
-    assert ray_cast(g, np.full((2, 3, 3), 5.5), np.zeros(7), 10.0).shape == (2, 3, 7)
-    assert ray_cast(g, np.zeros((0, 3)), np.zeros(7), 10.0).shape == (0, 7)
+    assert CASTERS[how](g, [5.5, 5.5, 0.0], np.zeros(4), 10.0).shape == (4,)
+    assert CASTERS[how](g, np.full((2, 3, 3), 5.5), np.zeros(7), 10.0).shape == (2, 3, 7)
+    assert CASTERS[how](g, np.zeros((0, 3)), np.zeros(7), 10.0).shape == (0, 7)
 
 
 # --------------------------------------------------------------------------- validation
@@ -479,8 +483,9 @@ def test_grid_methods_reject_bad_input():
         ((None, [0.0, 0.0, 0.0], [0.0], [1.0, 2.0]), "z_max must be a scalar"),
     ],
 )
-def test_ray_cast_rejects_bad_input_naming_the_argument(args, message):
+@pytest.mark.parametrize("how", CASTERS)
+def test_ray_cast_rejects_bad_input_naming_the_argument(args, message, how):
     g = OccupancyGrid(np.zeros((2, 2), dtype=bool), 1.0)
     args = tuple(g if a is None else a for a in args)
     with pytest.raises(ValueError, match=message):
-        ray_cast(*args)
+        CASTERS[how](*args)

@@ -29,6 +29,7 @@ from robotsense.sensor_models import (
     landmark_measurement,
     learn_intrinsic_parameters,
     likelihood_field_model,
+    likelihood_field_model_reference,
     log_likelihood,
     p_hit,
     p_max,
@@ -344,6 +345,61 @@ def test_likelihood_field_every_way_of_computing_it_agrees_with_the_formula(rng,
     out = likelihood_field_model(scans[0], poses, angles, field, g, pr)
     ref = [brute_force_with_field(scans[0], poses[i], angles, field, g, pr) for i in range(n_poses)]
     np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12)
+
+
+def test_likelihood_field_reference_is_table_6_3_line_by_line(rng):
+    # the plain reference against the brute force (distances to every obstacle centre)
+    pr = LikelihoodFieldParams(5.0, 0.3, 0.8, 0.2)
+    occ = rng.random((12, 15)) < 0.1
+    g = OccupancyGrid(occ, 0.2, (-1.0, 0.5))
+    poses = np.column_stack([rng.uniform(-1, 2, 8), rng.uniform(0.5, 3, 8), rng.uniform(-3, 3, 8)])
+    angles = np.linspace(-1.5, 1.5, 9)
+    scan = rng.uniform(0, 6, 9)
+    offset = (0.1, -0.05, 0.2)
+    out = likelihood_field_model_reference(
+        scan, poses, angles, distance_field(g), g, pr, sensor_offset=offset
+    )
+    ref = [brute_force_likelihood_field(scan, p, angles, g, pr, offset) for p in poses]
+    np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("weights", [(0.7, 0.3), (1.0, 0.0)])  # with and without w_rand
+@pytest.mark.parametrize("scans", ["one for all poses", "one per pose"])
+@pytest.mark.parametrize("lookup", ["levels", "bordered", "direct", "bilinear"])
+def test_likelihood_field_every_lookup_matches_the_reference(rng, lookup, scans, weights):
+    # each of the fast path's four lookups (the grid's field by levels, another field
+    # through a bordered table or directly, bilinear) with one scan for all poses or one
+    # per pose, a sensor offset, end points off the map and max-range beams
+    from robotsense.sensor_models import _choose_lookup, _Mixture
+
+    occ = rng.random((30, 40)) < 0.05
+    g = OccupancyGrid(occ, 0.1, (0.3, -0.2))
+    field = distance_field(g)
+    if lookup in ("bordered", "direct"):
+        field = field * 1.3 + rng.uniform(0, 0.1, field.shape)
+    n_poses = 2 if lookup == "direct" else 40
+    how = "bilinear" if lookup == "bilinear" else "nearest"
+    angles = np.linspace(-2.0, 2.0, 37)
+    shape = (angles.size,) if scans == "one for all poses" else (n_poses, angles.size)
+    if weights[1] > 0:  # some end points off the map, some beams >= z_max
+        pr = LikelihoodFieldParams(4.0, 0.2, *weights)
+        lo, hi, z_hi = (0.0, -0.3), (3.8, 2.4), 5.0
+    else:  # no random part: end points in the map, not too far from obstacles
+        pr = LikelihoodFieldParams(4.0, 0.5, *weights)
+        lo, hi, z_hi = (1.0, 0.5), (3.6, 2.1), 0.4
+    poses = np.column_stack([
+        rng.uniform(lo[0], hi[0], n_poses), rng.uniform(lo[1], hi[1], n_poses),
+        rng.uniform(-3, 3, n_poses),
+    ])  # fmt: skip
+    scan = rng.uniform(0, z_hi, shape)
+    chosen = _choose_lookup(field, g, how, _Mixture.of(pr), n_poses * angles.size)
+    assert chosen.func.__name__ == f"_q_{lookup}"
+    args = (scan, poses, angles, field, g, pr)
+    kw = {"sensor_offset": (0.05, -0.02, 0.1), "interpolation": how}
+    out = likelihood_field_model(*args, **kw)
+    ref = likelihood_field_model_reference(*args, **kw)
+    np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12)
+    assert np.isfinite(ref).all()
 
 
 def test_likelihood_field_without_random_part_is_minus_infinity_far_from_obstacles():

@@ -10,7 +10,8 @@ and conventions", sections "Beam model", "Likelihood field", "Landmarks").
   parameters are learned from data by expectation maximisation (Table 6.2).
 - The **likelihood field** (Table 6.3) looks only at the end point of every beam and
   at its distance to the nearest obstacle; it is smooth in the pose and cheap, which
-  makes it the model of scan matching.
+  makes it the model of scan matching. :func:`likelihood_field_model_reference` is the
+  same, beam by beam as the table reads (the fast function is tested against it).
 - The **landmark model** (:func:`landmark_detection_model`, Section 6.6 in a detection
   form with false positives) scores a detection ``(i, d, α)`` of a known landmark;
   :func:`trilaterate`, :func:`triangulate_bearings` and
@@ -26,13 +27,16 @@ Products over beams are computed as sums of logarithms.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import Any
+from functools import partial
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy import optimize, special
 
+from ._raycast import grid_tables
 from ._se2 import wrap as _wrap
 from ._validate import (
     as_array,
@@ -56,6 +60,7 @@ __all__ = [
     "landmark_measurement",
     "learn_intrinsic_parameters",
     "likelihood_field_model",
+    "likelihood_field_model_reference",
     "log_likelihood",
     "p_hit",
     "p_max",
@@ -861,12 +866,13 @@ def _m_update(old: float, new: float, q: Any, m_step: str) -> float:
 def _field(field: ArrayLike, grid: OccupancyGrid) -> np.ndarray:
     """The field as a float array of the grid's shape, values >= 0 (inf allowed).
 
-    The grid's own field (``grid._field``, the object itself) is returned unchecked: it is
-    built once per grid from the Euclidean distance transform (>= 0 or inf, never NaN,
-    of the grid's shape) and is read-only, so checking its millions of cells again on
-    every call (the MCL hot path) would only cost time. Any other array is checked here.
+    The grid's own field (:attr:`GridTables.field <robotsense._raycast.GridTables.field>`,
+    the object itself) is returned unchecked: it is built once per grid from the
+    Euclidean distance transform (>= 0 or inf, never NaN, of the grid's shape) and is
+    read-only, so checking its millions of cells again on every call (the MCL hot path)
+    would only cost time. Any other array is checked here.
     """
-    own = grid.__dict__.get("_field")  # only if already built: never build it just for this
+    own = grid_tables(grid).field_if_built()  # never build it just for this check
     if own is not None and field is own:
         return own
     try:
@@ -889,6 +895,272 @@ def _padded(f: np.ndarray) -> np.ndarray:
     (between their centres and the map's edge); points outside the map are far anyway.
     """
     return np.pad(np.minimum(f, _FAR_DIST), 1, mode="edge")
+
+
+def _field_inputs(
+    scan: ArrayLike,
+    pose: ArrayLike,
+    angles: ArrayLike,
+    field: ArrayLike,
+    grid: OccupancyGrid,
+    params_lf: LikelihoodFieldParams,
+    sensor_offset: ArrayLike,
+    interpolation: str,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[int, ...], np.ndarray, np.ndarray]:
+    """Validate the arguments of the likelihood field: ``z, poses, a, lead, offset, field``
+    (``poses`` broadcast to the leading shape ``lead`` and flattened to ``(n, 3)``)."""
+    if not isinstance(grid, OccupancyGrid):
+        raise ValueError(f"grid must be an OccupancyGrid (got {type(grid).__name__})")
+    if not isinstance(params_lf, LikelihoodFieldParams):
+        raise ValueError(
+            f"params_lf must be a LikelihoodFieldParams (got {type(params_lf).__name__})"
+        )
+    if interpolation not in ("nearest", "bilinear"):
+        raise ValueError(f"interpolation must be 'nearest' or 'bilinear' (got {interpolation!r})")
+    z, x, a, lead = _scan_pose_angles(scan, pose, angles)
+    poses = np.broadcast_to(x, lead + (3,)).reshape(-1, 3)
+    return z, poses, a, lead, _offset(sensor_offset), _field(field, grid)
+
+
+class _Mixture(NamedTuple):
+    r"""The factor of one beam in Table 6.3, :math:`q(d) = w_{hit}\,\mathcal N(d; 0,
+    \sigma_{hit}^2) + w_{rand}/z_{max}`, as the fast path evaluates it.
+
+    ``q(d) = gauss_scale exp(gauss_exp d²) + floor_q``. Beyond ``d_cut`` the Gaussian part
+    is below :math:`e^{-60}` of the random part, so distances are cut there (no sum
+    changes, and ``exp`` is spared its slow path). ``group``: factors multiplied per log
+    (1: one log per beam); every factor lies in ``[floor_q, q_max]``, so a product of
+    ``group`` of them neither underflows nor overflows.
+    """
+
+    gauss_scale: float
+    gauss_exp: float
+    floor_q: float
+    d_cut: float
+    group: int
+
+    @classmethod
+    def of(cls, pr: LikelihoodFieldParams) -> _Mixture:
+        var = pr.sigma_hit**2
+        gauss_scale = pr.w_hit / math.sqrt(2.0 * math.pi * var)
+        gauss_exp = -0.5 / var
+        floor_q = pr.w_rand / pr.z_max
+        d_cut = _FAR_DIST
+        if floor_q > 0.0 and gauss_scale > 0.0:
+            d_cut = math.sqrt((math.log(gauss_scale / floor_q) + 60.0) / -gauss_exp)
+            d_cut = min(max(d_cut, 0.0), _FAR_DIST)
+        q_max = gauss_scale + floor_q
+        group = 1
+        if floor_q > 0.0 and math.isfinite(q_max):
+            group = int(min(16.0, 600.0 / max(-math.log(floor_q), math.log(q_max), 1.0)))
+        return cls(gauss_scale, gauss_exp, floor_q, d_cut, group)
+
+    def factors(self, dist: np.ndarray) -> np.ndarray:
+        """``q(dist)``, computed in place in ``dist`` (distances in m, already cut)."""
+        q = np.multiply(dist, dist, out=dist)
+        q *= self.gauss_exp
+        np.exp(q, out=q)
+        q *= self.gauss_scale
+        q += self.floor_q
+        return q
+
+
+class _EndPoints:
+    """End points of the beams in the map's cell units, a chunk of poses at a time.
+
+    With one scan for every pose the beams with an echo are kept as offsets in the sensor
+    frame (cells), and the end points of a chunk are one small matrix product; with one
+    scan per pose every beam is kept and ``mask`` marks those with an echo.
+    """
+
+    def __init__(
+        self,
+        z: np.ndarray,
+        poses: np.ndarray,
+        a: np.ndarray,
+        off: np.ndarray,
+        grid: OccupancyGrid,
+        z_max: float,
+        lead: tuple[int, ...],
+    ) -> None:
+        res = grid.resolution
+        n, k = poses.shape[0], a.size
+        self.z_max = z_max
+        self.ab: np.ndarray | None = None
+        self.zs: np.ndarray | None = None
+        if z.ndim == 1 or all(s == 1 for s in z.shape[:-1]):
+            z1 = z.reshape(-1)
+            valid = np.flatnonzero(z1 < z_max)
+            zr = z1[valid] / res
+            beta = a[valid] + off[2]
+            self.ab = np.stack([zr * np.cos(beta), zr * np.sin(beta), np.ones(valid.size)])
+            self.per_pose = max(valid.size, 1)
+        else:
+            self.zs = np.broadcast_to(z, lead + (k,)).reshape(n, k)
+            self.cb, self.sb = np.cos(a + off[2]), np.sin(a + off[2])
+            self.per_pose = max(k, 1)
+        self.res = res
+        sensor = _compose(poses, np.array([off[0], off[1], 0.0]))
+        self.X = (sensor[:, 0] - grid.origin[0]) / res
+        self.Y = (sensor[:, 1] - grid.origin[1]) / res
+        self.ct, self.st = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+
+    def chunks(self) -> Iterator[tuple[slice, np.ndarray, np.ndarray | None]]:
+        """The poses ``sl`` of every chunk (about ``_CHUNK`` beams) and :meth:`chunk`."""
+        n = self.X.size
+        step = max(1, _CHUNK // self.per_pose)
+        for s0 in range(0, n, step):
+            sl = slice(s0, min(s0 + step, n))
+            yield (sl, *self.chunk(sl))
+
+    def chunk(self, sl: slice) -> tuple[np.ndarray, np.ndarray | None]:
+        """``uv`` ``(2 m, w)`` (rows ``0 .. m-1``: ``u``, then ``v``) and the echo mask."""
+        m = sl.stop - sl.start
+        ct, st = self.ct, self.st
+        if self.ab is not None:
+            # rows 0..m-1: u = X + cos(th) a - sin(th) b, rows m..2m-1: v (cells)
+            rot = np.empty((2 * m, 3))
+            rot[:m, 0], rot[:m, 1], rot[:m, 2] = ct[sl], -st[sl], self.X[sl]
+            rot[m:, 0], rot[m:, 1], rot[m:, 2] = st[sl], ct[sl], self.Y[sl]
+            return rot @ self.ab, None
+        assert self.zs is not None
+        zz = self.zs[sl]
+        mask = zz < self.z_max
+        zr = np.where(mask, zz, 0.0) / self.res
+        c_, s_ = ct[sl, None], st[sl, None]
+        cb, sb = self.cb, self.sb
+        uv = np.concatenate([zr * (c_ * cb - s_ * sb), zr * (s_ * cb + c_ * sb)])
+        uv[:m] += self.X[sl, None]
+        uv[m:] += self.Y[sl, None]
+        return uv, mask
+
+
+# The four ways of looking up the factors q of the end points ``uv`` (cells, changed in
+# place), one chosen per call by :func:`_choose_lookup`.
+def _bordered_cells(uv: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Flat indices of the end points' cells in a table with a one-cell border, the
+    points outside the map clipped into the border."""
+    rows, cols = shape
+    m = uv.shape[0] // 2
+    u, v = uv[:m], uv[m:]
+    np.floor(uv, out=uv)
+    np.clip(u, -1.0, float(cols), out=u)
+    np.clip(v, -1.0, float(rows), out=v)
+    v += 1.0
+    v *= cols + 2
+    v += u
+    v += 1.0
+    return v.astype(np.intp)
+
+
+def _q_levels(
+    index: np.ndarray, qtab: np.ndarray, shape: tuple[int, int], uv: np.ndarray
+) -> np.ndarray:
+    """The grid's own field: the level of each end point's cell, then its factor."""
+    return qtab.take(index.take(_bordered_cells(uv, shape)))
+
+
+def _q_bordered(
+    table: np.ndarray, mix: _Mixture, shape: tuple[int, int], uv: np.ndarray
+) -> np.ndarray:
+    """Any field, many end points: a table of cut distances with a border at ``d_cut``."""
+    return mix.factors(table.take(_bordered_cells(uv, shape)))
+
+
+def _q_direct(
+    flat: np.ndarray, mix: _Mixture, shape: tuple[int, int], uv: np.ndarray
+) -> np.ndarray:
+    """Any field, few end points: the field itself, ``d_cut`` outside the map."""
+    rows, cols = shape
+    m = uv.shape[0] // 2
+    u, v = uv[:m], uv[m:]
+    np.floor(uv, out=uv)
+    if uv.size and uv.min() >= 0 and u.max() < cols and v.max() < rows:
+        v *= cols
+        v += u
+        dist = flat.take(v.astype(np.intp))
+    else:
+        inside = (u >= 0) & (u < cols) & (v >= 0) & (v < rows)
+        np.clip(u, 0, cols - 1, out=u)
+        np.clip(v, 0, rows - 1, out=v)
+        v *= cols
+        v += u
+        dist = np.where(inside, flat.take(v.astype(np.intp)), mix.d_cut)
+    np.minimum(dist, mix.d_cut, out=dist)
+    return mix.factors(dist)
+
+
+def _q_bilinear(
+    padded: np.ndarray, mix: _Mixture, shape: tuple[int, int], uv: np.ndarray
+) -> np.ndarray:
+    """Bilinear interpolation between cell centres (:func:`_bilinear`), ``d_cut`` outside."""
+    rows, cols = shape
+    m = uv.shape[0] // 2
+    u, v = uv[:m], uv[m:]
+    outside = (u < 0) | (u >= cols) | (v < 0) | (v >= rows)
+    u += 1.0  # padded table: the map's cell (0, 0) is (1, 1)
+    v += 1.0
+    dist = _bilinear(padded, cols + 2, float(cols + 1), float(rows + 1), u, v)
+    dist[outside] = mix.d_cut  # no obstacle near: only the random part
+    np.minimum(dist, mix.d_cut, out=dist)
+    return mix.factors(dist)
+
+
+def _level_factors(levels: np.ndarray, mix: _Mixture) -> np.ndarray:
+    """``q`` of every level of the grid's field, and of "outside the map" (last entry).
+
+    The levels are sorted: those beyond ``d_cut`` (most of them on a large map, e.g.
+    62 000 of 62 400 on Killian Court) all take the value at ``d_cut``, so ``exp`` runs
+    only over the near ones and the far value (computed the same way) fills the rest.
+    """
+    n_near = int(np.searchsorted(levels, mix.d_cut, side="right"))
+    near = mix.factors(np.append(levels[:n_near], mix.d_cut))
+    qtab = np.empty(levels.size + 1)
+    qtab[:n_near] = near[:n_near]
+    qtab[n_near:] = near[n_near]
+    return qtab
+
+
+def _choose_lookup(
+    f: np.ndarray, grid: OccupancyGrid, interpolation: str, mix: _Mixture, n_points: int
+) -> Callable[[np.ndarray], np.ndarray]:
+    """The lookup of the factors for this call: ``"bilinear"``; the grid's own field by
+    its levels (the mixture once per distinct distance, a few thousand); another field
+    through a bordered table when the end points are many (>= a quarter of the cells),
+    else directly."""
+    rows, cols = grid.shape
+    if interpolation == "bilinear":
+        return partial(_q_bilinear, _padded(f).ravel(), mix, grid.shape)
+    tables = grid_tables(grid)
+    if f is tables.field or np.array_equal(f, tables.field):
+        levels, index = tables.field_levels
+        return partial(_q_levels, index.ravel(), _level_factors(levels, mix), grid.shape)
+    if n_points >= rows * cols // 4:
+        table = np.full((rows + 2, cols + 2), mix.d_cut)
+        np.minimum(f, mix.d_cut, out=table[1:-1, 1:-1])
+        return partial(_q_bordered, table.ravel(), mix, grid.shape)
+    return partial(_q_direct, f.ravel(), mix, grid.shape)
+
+
+def _log_sum(q: np.ndarray, mask: np.ndarray | None, group: int) -> np.ndarray:
+    """``Σ ln q`` per row over the beams of ``mask`` (all if ``None``; ``q`` is changed).
+
+    The row is folded in halves (multiplying them) while a product holds at most
+    ``group`` factors, then one log per product.
+    """
+    if mask is not None:
+        np.copyto(q, 1.0, where=~mask)  # ln 1 = 0: a beam without an echo adds nothing
+    w, factors = q.shape[1], 1
+    while w > 1 and 2 * factors <= group:
+        h = w // 2
+        q[:, :h] *= q[:, h : 2 * h]
+        if w % 2:
+            q[:, h] = q[:, w - 1]
+        w, factors = h + w % 2, 2 * factors
+    q = q[:, :w]
+    with np.errstate(divide="ignore"):
+        np.log(q, out=q)
+    return q.sum(axis=1)
 
 
 def likelihood_field_model(
@@ -916,18 +1188,13 @@ def likelihood_field_model(
     .. math:: \ln q = \sum_{k:\ z^k < z_{max}} \ln\Bigl(w_{hit}\,
               \mathcal N(\text{dist}_k; 0, \sigma_{hit}^2) + \frac{w_{rand}}{z_{max}}\Bigr)
 
-    (:math:`\mathcal N` is :func:`~robotsense.distributions.prob_normal`). End points
-    outside the grid have no obstacle near them (only :math:`w_{rand}/z_{max}`).
-
-    How it is computed (the same numbers, faster): distances beyond the one where the
-    Gaussian part falls below :math:`e^{-60}` of the random part are cut there (the sum
-    cannot change); when ``w_rand > 0`` the factors of a pose are multiplied in groups
-    of up to 16 before the log (each lies in :math:`[w_{rand}/z_{max}, q_{max}]`, so a
-    group can neither underflow nor overflow); and with ``interpolation="nearest"`` and
-    the grid's own field (equal to :func:`~robotsense.grid.distance_field`, whose values
-    are :math:`\rho\sqrt{n}` for a few thousand integers :math:`n`), the mixture is
-    evaluated once per distinct distance and looked up per end point (the grid keeps
-    the cells' levels after the first call).
+    (:math:`\mathcal N`: :func:`~robotsense.distributions.prob_normal`); an end point off
+    the grid has no obstacle near it. :func:`likelihood_field_model_reference` computes
+    it beam by beam, as the table reads; this gives the same (to rounding) faster: end
+    points by chunks of poses, one lookup of the factors chosen per call (for the
+    grid's own field the mixture once per distinct distance :math:`\rho\sqrt{n}`),
+    distances cut where the Gaussian part is below :math:`e^{-60}` of the random part,
+    and (``w_rand > 0``) up to 16 factors per log, which neither underflow nor overflow.
 
     Parameters
     ----------
@@ -938,11 +1205,8 @@ def likelihood_field_model(
     angles : array_like, shape (k,)
         Beam angles relative to the sensor heading (rad).
     field : array_like, shape (rows, cols)
-        Distance (m) from each cell of ``grid`` to the nearest obstacle, >= 0 (``inf``
-        allowed: no obstacle). Checked on every call (shape, >= 0, no NaN: one pass over
-        the cells), except the grid's own read-only field, the one
-        :func:`~robotsense.localization.mcl_log_likelihood` passes, which is built once
-        per grid from the distance transform and valid by construction.
+        Distance (m) from each cell of ``grid`` to the nearest obstacle, >= 0 (``inf``:
+        none); checked (shape, >= 0, no NaN) unless it is the grid's own (valid) field.
     grid : OccupancyGrid
         Gives the geometry (origin, resolution) of ``field``.
     params_lf : LikelihoodFieldParams
@@ -950,10 +1214,8 @@ def likelihood_field_model(
         ``(x_s, y_s, θ_s)`` of the sensor in the robot frame.
     interpolation : {"nearest", "bilinear"}, optional
         ``"nearest"`` (Table 6.3) takes the field of the cell holding the end point;
-        ``"bilinear"`` interpolates it between the four nearest cell centres (between
-        the centres of the map's edge cells and the edge, the edge cells' values), which
-        makes the likelihood continuous in the pose as long as the end points stay in
-        the map (used by :func:`scan_match`).
+        ``"bilinear"`` interpolates between the four nearest cell centres (the edge
+        cells' values near the map's edge): continuous in the pose (:func:`scan_match`).
 
     Returns
     -------
@@ -963,183 +1225,115 @@ def likelihood_field_model(
     Raises
     ------
     ValueError
-        For bad shapes, negative ranges or field values, a field that does not match
-        the grid, an unknown ``interpolation``, or a bad ``grid`` / ``params_lf``.
+        For bad shapes, negative ranges or field values, a field that does not match the
+        grid, an unknown ``interpolation``, or a bad ``grid`` / ``params_lf``.
 
     References
     ----------
     Thrun, Burgard, Fox (2005), Table 6.3; the book page "Notation and conventions",
     "Likelihood field".
     """
-    if not isinstance(grid, OccupancyGrid):
-        raise ValueError(f"grid must be an OccupancyGrid (got {type(grid).__name__})")
-    if not isinstance(params_lf, LikelihoodFieldParams):
-        raise ValueError(
-            f"params_lf must be a LikelihoodFieldParams (got {type(params_lf).__name__})"
-        )
-    if interpolation not in ("nearest", "bilinear"):
-        raise ValueError(f"interpolation must be 'nearest' or 'bilinear' (got {interpolation!r})")
-    z, x, a, lead = _scan_pose_angles(scan, pose, angles)
-    off = _offset(sensor_offset)
-    f = _field(field, grid)
-    pr = params_lf
-    res = grid.resolution
-    rows, cols = grid.shape
-    var = pr.sigma_hit**2
-    # ln(w_hit N(d; 0, var) + w_rand / z_max), N = prob_normal, evaluated in place below
-    gauss_scale = pr.w_hit / math.sqrt(2.0 * math.pi * var)
-    gauss_exp = -0.5 / var
-    floor_q = pr.w_rand / pr.z_max
-    # beyond d_cut the Gaussian part is below e^-60 of the random part: cutting the
-    # distances there changes no sum (and spares exp its slow path)
-    if floor_q > 0.0 and gauss_scale > 0.0:
-        d_cut = math.sqrt((math.log(gauss_scale / floor_q) + 60.0) / -gauss_exp)
-        d_cut = min(max(d_cut, 0.0), _FAR_DIST)
-    else:
-        d_cut = _FAR_DIST
-    # factors per log (1: one log per beam); every factor is in [floor_q, q_max]
-    q_max = gauss_scale + floor_q
-    if floor_q > 0.0 and math.isfinite(q_max):
-        group = int(min(16.0, 600.0 / max(-math.log(floor_q), math.log(q_max), 1.0)))
-    else:
-        group = 1
+    z, poses, a, lead, off, f = _field_inputs(
+        scan, pose, angles, field, grid, params_lf, sensor_offset, interpolation
+    )
+    mix = _Mixture.of(params_lf)
+    ends = _EndPoints(z, poses, a, off, grid, params_lf.z_max, lead)
+    lookup = _choose_lookup(f, grid, interpolation, mix, poses.shape[0] * ends.per_pose)
+    out = np.zeros(poses.shape[0])
+    for sl, uv, mask in ends.chunks():
+        out[sl] = _log_sum(lookup(uv), mask, mix.group)
+    return scalar_or_array(out.reshape(lead))
 
-    k = a.size
-    poses = np.broadcast_to(x, lead + (3,)).reshape(-1, 3)
-    n = poses.shape[0]
-    shared = z.ndim == 1 or all(s == 1 for s in z.shape[:-1])
-    if shared:
-        # one scan for every pose: keep the beams with an echo, as offsets in the sensor
-        # frame (cells); the end points are then one small matrix product per block
-        z1 = z.reshape(-1)
-        valid = np.flatnonzero(z1 < pr.z_max)
-        zr = z1[valid] / res
-        beta = a[valid] + off[2]
-        ab = np.stack([zr * np.cos(beta), zr * np.sin(beta), np.ones(valid.size)])
-        zs = None
-        per_pose = max(valid.size, 1)
-    else:
-        zs = np.broadcast_to(z, lead + (k,)).reshape(n, k)
-        cb, sb = np.cos(a + off[2]), np.sin(a + off[2])
-        per_pose = max(k, 1)
-    qtab = None
-    if interpolation == "bilinear":
-        flat = _padded(f).ravel()
-        width = cols
-    elif f is grid._field or np.array_equal(f, grid._field):
-        # the grid's own distance field: ln of the mixture once per distinct distance
-        # (a few thousand), then per end point the level of its cell (outside: d_cut)
-        # The levels are sorted: those beyond d_cut (most of them on a large map, e.g.
-        # 62 000 of 62 400 on Killian Court) all take the value at d_cut, so the exp runs
-        # only over the near ones and the far value (computed the same way) fills the rest.
-        levels, index = grid._field_levels
-        n_near = int(np.searchsorted(levels, d_cut, side="right"))
-        near = np.append(levels[:n_near], d_cut)
-        near *= near
-        near *= gauss_exp
-        np.exp(near, out=near)
-        near *= gauss_scale
-        near += floor_q
-        qtab = np.empty(levels.size + 1)
-        qtab[:n_near] = near[:n_near]
-        qtab[n_near:] = near[n_near]
-        flat = index.ravel()
-        width = cols + 2
-    elif n * per_pose >= rows * cols // 4:
-        # many end points: a table with a border at d_cut, indices clipped into it
-        table = np.full((rows + 2, cols + 2), d_cut)
-        np.minimum(f, d_cut, out=table[1:-1, 1:-1])
-        flat = table.ravel()
-        width = cols + 2
-    else:
-        flat = f.ravel()
-        width = cols
-    sensor = _compose(poses, np.array([off[0], off[1], 0.0]))
-    X = (sensor[:, 0] - grid.origin[0]) / res
-    Y = (sensor[:, 1] - grid.origin[1]) / res
-    ct, st = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-    out = np.zeros(n)
-    step = max(1, _CHUNK // per_pose)
-    for s0 in range(0, n, step):
-        sl = slice(s0, min(s0 + step, n))
-        m = sl.stop - sl.start
-        if zs is None:
-            # rows 0..m-1: u = X + cos(th) a - sin(th) b, rows m..2m-1: v (cells)
-            rot = np.empty((2 * m, 3))
-            rot[:m, 0], rot[:m, 1], rot[:m, 2] = ct[sl], -st[sl], X[sl]
-            rot[m:, 0], rot[m:, 1], rot[m:, 2] = st[sl], ct[sl], Y[sl]
-            uv = rot @ ab
-            u, v = uv[:m], uv[m:]
-            mask = None
-        else:
-            zz = zs[sl]
-            mask = zz < pr.z_max
-            zr = np.where(mask, zz, 0.0) / res
-            c_, s_ = ct[sl, None], st[sl, None]
-            uv = np.concatenate([zr * (c_ * cb - s_ * sb), zr * (s_ * cb + c_ * sb)])
-            u, v = uv[:m], uv[m:]
-            u += X[sl, None]
-            v += Y[sl, None]
-        if interpolation == "nearest" and width == cols + 2:
-            np.floor(uv, out=uv)
-            np.clip(u, -1.0, float(cols), out=u)
-            np.clip(v, -1.0, float(rows), out=v)
-            v += 1.0
-            v *= width
-            v += u
-            v += 1.0
-            dist = flat.take(v.astype(np.intp))
-            if qtab is not None:
-                dist = qtab.take(dist)
-        elif interpolation == "nearest":
-            np.floor(uv, out=uv)
-            if uv.size and uv.min() >= 0 and u.max() < cols and v.max() < rows:
-                v *= cols
-                v += u
-                dist = flat.take(v.astype(np.intp))
-            else:
-                inside = (u >= 0) & (u < cols) & (v >= 0) & (v < rows)
-                np.clip(u, 0, cols - 1, out=u)
-                np.clip(v, 0, rows - 1, out=v)
-                v *= cols
-                v += u
-                dist = np.where(inside, flat.take(v.astype(np.intp)), d_cut)
-            np.minimum(dist, d_cut, out=dist)
-        else:
-            outside = (u < 0) | (u >= cols) | (v < 0) | (v >= rows)
-            u += 1.0  # padded table: the map's cell (0, 0) is (1, 1)
-            v += 1.0
-            dist = _bilinear(flat, cols + 2, float(cols + 1), float(rows + 1), u, v)
-            dist[outside] = d_cut  # no obstacle near: only the random part
-            np.minimum(dist, d_cut, out=dist)
-        if qtab is None:
-            q = np.multiply(dist, dist, out=dist)
-            q *= gauss_exp
-            np.exp(q, out=q)
-            q *= gauss_scale
-            q += floor_q
-        else:
-            q = dist
-        if group > 1:
-            # products of up to `group` factors in [floor_q, q_max] neither underflow nor
-            # overflow: fold the row in halves (multiplying them) while that holds, then
-            # one log per product
-            if mask is not None:
-                np.copyto(q, 1.0, where=~mask)
-            w, factors = q.shape[1], 1
-            while w > 1 and 2 * factors <= group:
-                h = w // 2
-                q[:, :h] *= q[:, h : 2 * h]
-                if w % 2:
-                    q[:, h] = q[:, w - 1]
-                w, factors = h + w % 2, 2 * factors
-            out[sl] = np.log(q[:, :w]).sum(axis=1)
-            continue
-        with np.errstate(divide="ignore"):
-            np.log(q, out=q)
-        if mask is not None:
-            q = np.where(mask, q, 0.0)
-        out[sl] = q.sum(axis=1)
+
+def _field_at(f: np.ndarray, grid: OccupancyGrid, x: float, y: float, interpolation: str) -> float:
+    """The field (m) at the world point ``(x, y)``; ``inf`` outside the map."""
+    rows, cols = grid.shape
+    u = (x - grid.origin[0]) / grid.resolution
+    v = (y - grid.origin[1]) / grid.resolution
+    if not (0 <= u < cols and 0 <= v < rows):
+        return math.inf
+    if interpolation == "nearest":
+        return float(f[math.floor(v), math.floor(u)])
+    # between cell centres; between an edge cell's centre and the map's edge, its value
+    u = min(max(u - 0.5, 0.0), cols - 1.0)
+    v = min(max(v - 0.5, 0.0), rows - 1.0)
+    j0, i0 = min(math.floor(u), max(cols - 2, 0)), min(math.floor(v), max(rows - 2, 0))
+    j1, i1 = min(j0 + 1, cols - 1), min(i0 + 1, rows - 1)
+    fu, fv = u - j0, v - i0
+    d = np.minimum(f[[i0, i0, i1, i1], [j0, j1, j0, j1]], _FAR_DIST)  # far stays far
+    top = d[0] + fu * (d[1] - d[0])
+    bottom = d[2] + fu * (d[3] - d[2])
+    return float(top + fv * (bottom - top))
+
+
+def likelihood_field_model_reference(
+    scan: ArrayLike,
+    pose: ArrayLike,
+    angles: ArrayLike,
+    field: ArrayLike,
+    grid: OccupancyGrid,
+    params_lf: LikelihoodFieldParams,
+    *,
+    sensor_offset: ArrayLike = (0.0, 0.0, 0.0),
+    interpolation: str = "nearest",
+) -> float | np.ndarray:
+    r"""The likelihood field beam by beam, as Table 6.3 reads (a plain reference).
+
+    Same arguments, conventions and results (to rounding) as
+    :func:`likelihood_field_model`, in plain Python, one pose and one beam at a time::
+
+        for every pose (x, y, θ):
+            ln q = 0
+            for every beam k with z_k < z_max:
+                x_z = x + x_s cos θ − y_s sin θ + z_k cos(θ + θ_s + α_k)
+                y_z = y + y_s cos θ + x_s sin θ + z_k sin(θ + θ_s + α_k)
+                dist = field at (x_z, y_z)          (inf outside the map)
+                ln q += ln(w_hit prob(dist, σ_hit²) + w_rand / z_max)
+
+    with ``prob`` the zero-mean normal density
+    :func:`~robotsense.distributions.prob_normal`. Meant for reading, for the chapters
+    and for testing the fast function against; it is about a thousand times slower.
+
+    Parameters
+    ----------
+    scan, pose, angles, field, grid, params_lf, sensor_offset, interpolation
+        As for :func:`likelihood_field_model`.
+
+    Returns
+    -------
+    float or numpy.ndarray, shape (...)
+        Log-likelihoods (natural log).
+
+    Raises
+    ------
+    ValueError
+        As :func:`likelihood_field_model`.
+
+    References
+    ----------
+    Thrun, Burgard, Fox (2005), Table 6.3; the book page "Notation and conventions",
+    "Likelihood field".
+    """
+    z, poses, a, lead, off, f = _field_inputs(
+        scan, pose, angles, field, grid, params_lf, sensor_offset, interpolation
+    )
+    pr = params_lf
+    scans = np.broadcast_to(z, lead + (a.size,)).reshape(-1, a.size)
+    xs, ys, ts = (float(v) for v in off)
+    norm = 1.0 / math.sqrt(2.0 * math.pi * pr.sigma_hit**2)
+    out = np.zeros(poses.shape[0])
+    for n, (x_, y_, th) in enumerate(poses.tolist()):
+        log_q = 0.0
+        for z_k, alpha in zip(scans[n].tolist(), a.tolist(), strict=True):
+            if z_k >= pr.z_max:
+                continue
+            x_z = x_ + xs * math.cos(th) - ys * math.sin(th) + z_k * math.cos(th + ts + alpha)
+            y_z = y_ + ys * math.cos(th) + xs * math.sin(th) + z_k * math.sin(th + ts + alpha)
+            dist = _field_at(f, grid, x_z, y_z, interpolation)
+            gauss = norm * math.exp(-0.5 * dist * dist / pr.sigma_hit**2)  # prob(dist, σ²)
+            q = pr.w_hit * gauss + pr.w_rand / pr.z_max
+            log_q += math.log(q) if q > 0 else -math.inf
+        out[n] = log_q
     return scalar_or_array(out.reshape(lead))
 
 
@@ -1271,15 +1465,7 @@ def scan_match(
     z_use = np.where(z < r_max, z, np.inf)
     z_use = np.minimum(z_use, pr.z_max)  # skipped beams: exactly z_max
 
-    axes = [
-        np.linspace(g0[i] - win[i], g0[i] + win[i], steps[i]) if steps[i] > 1 else g0[i : i + 1]
-        for i in range(3)
-    ]
-    cand = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    spacing = np.array(
-        [(2 * win[i] / (steps[i] - 1)) if steps[i] > 1 else max(win[i], 0.01) for i in range(3)]
-    )
-    spacing = np.maximum(spacing, [res, res, res / max(r_max, 1.0)])
+    cand, spacing = _search_grid(g0, win, steps, res, r_max)
     # coarse to fine: the grid search and a first refinement in a wider field (sigma at
     # least the grid spacing, so that the best grid point lies in the basin), then the
     # refinement with the requested sigma
@@ -1306,6 +1492,22 @@ def scan_match(
     pose = pose.copy()
     pose[2] = float(_wrap(pose[2]))
     return pose, value
+
+
+def _search_grid(
+    g0: np.ndarray, win: np.ndarray, steps: tuple[int, ...], res: float, r_max: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The candidates ``(n, 3)`` of the grid search ``g0 ± win`` (``steps`` per axis) and
+    their spacing ``(3,)``, at least one cell (and one cell at ``r_max`` in angle)."""
+    axes = [
+        np.linspace(g0[i] - win[i], g0[i] + win[i], steps[i]) if steps[i] > 1 else g0[i : i + 1]
+        for i in range(3)
+    ]
+    cand = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    spacing = np.array(
+        [(2 * win[i] / (steps[i] - 1)) if steps[i] > 1 else max(win[i], 0.01) for i in range(3)]
+    )
+    return cand, np.maximum(spacing, [res, res, res / max(r_max, 1.0)])
 
 
 # --------------------------------------------------------------------------- landmarks
@@ -1620,8 +1822,7 @@ def triangulate_bearings(
     """
     m1 = require_shape(landmark1, "landmark1", (2,))
     m2 = require_shape(landmark2, "landmark2", (2,))
-    b1 = as_array(bearing1, "bearing1")
-    b2 = as_array(bearing2, "bearing2")
+    b1, b2 = as_array(bearing1, "bearing1"), as_array(bearing2, "bearing2")
     th = as_array(theta, "theta")
     m1x, m1y, m2x, m2y, b1, b2, th = broadcast(
         landmark1_x=m1[..., 0],
@@ -1644,6 +1845,13 @@ def triangulate_bearings(
     px = np.where(ok, m1x - r1 * u1x, np.nan)
     py = np.where(ok, m1y - r1 * u1y, np.nan)
     return np.stack([px, py], axis=-1)
+
+
+def _circle_centre(a: complex, c: complex, g: np.ndarray) -> np.ndarray:
+    """Centre of the circle of points that see the chord ``a c`` under the angle ``g``."""
+    rot = np.exp(2j * g)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return (a * rot - c) / (rot - 1.0)
 
 
 def triangulate_three_bearings(landmarks: ArrayLike, bearings: ArrayLike) -> np.ndarray:
@@ -1705,14 +1913,8 @@ def triangulate_three_bearings(landmarks: ArrayLike, bearings: ArrayLike) -> np.
         raise ValueError("landmarks must not lie on one line (the circles would not meet)")
     g12 = _wrap(b[..., 1] - b[..., 0])
     g23 = _wrap(b[..., 2] - b[..., 1])
-
-    def centre(a: complex, c: complex, g: np.ndarray) -> np.ndarray:
-        rot = np.exp(2j * g)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return (a * rot - c) / (rot - 1.0)
-
-    c12 = centre(mc[0], mc[1], g12)
-    c23 = centre(mc[1], mc[2], g23)
+    c12 = _circle_centre(mc[0], mc[1], g12)
+    c23 = _circle_centre(mc[1], mc[2], g23)
     d = c23 - c12
     with np.errstate(divide="ignore", invalid="ignore"):
         u = d / np.abs(d)

@@ -12,7 +12,8 @@ What is measured, in a temporary folder (nothing in the repository is touched):
    ``nbgrader generate_assignment`` writes the release and the gradebook;
 2. a class of ``--students`` submissions, students ``s001``, ``s002``, ... in a fixed
    cycle: the right answers, then each wrong implementation of the assignment's bank
-   (``tests/wrong_implementations.py``, one per submission, the other functions correct),
+   (``tests/wrong_implementations.py``, one per submission, the other functions correct;
+   not the variants that call the library, which only ``course grade`` refuses),
    then the blank release notebook, and again. The students are added to the gradebook;
 3. the course is copied twice. In copy A, ``nbgrader autograde <assignment> --force``
    grades the whole class (nbgrader's own serial loop, one process); in copy B,
@@ -26,14 +27,21 @@ What is measured, in a temporary folder (nothing in the repository is touched):
 
 The table gives the wall time, the submissions per minute and the ratio of the two
 (``--repeats`` > 1: medians, every repeat on fresh copies, the order of the two methods
-alternating). The load average and core count are printed at the start and the end: the
-machines here are noisy and one run is one sample. ``--jobs 0`` runs ``course grade``
+alternating). It also gives the **floor**, what the cells alone cost: the solution
+notebook's code cells (the right answers and every test) run in an already started plain
+kernel (median of three kernels), times the number of submissions, divided by the usable
+cores; and the ratio of ``course grade``'s wall time to it. Last, a table of where one
+student's time goes inside a job slot (medians over the class, from the timing log that
+``course grade`` writes when ``COURSE_GRADE_TIMINGS`` names a file). The load average and
+core count are printed at the start and the end: the machines here are noisy and one run
+is one sample. ``--jobs 0`` runs ``course grade``
 without the ``--jobs`` option (for a ``course`` that has none).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import statistics
@@ -51,6 +59,28 @@ from autograde_helpers import fill_release, generate_script, notebook_path  # no
 from wrong_implementations import BANK  # noqa: E402
 
 VENV_BIN = ROOT / ".venv" / "bin"
+#: The environment variable of ``course grade``'s timing log (robotsense.course.autograde).
+TIMINGS_ENV = "COURSE_GRADE_TIMINGS"
+#: Rows of the per-student table: (label, phase, or a function of the row giving seconds).
+PHASES = (
+    ("parent: copy back the last, intake", "parent: between students"),
+    ("worker start (first student)", "worker start"),
+    ("worker: nbgrader autograde, all", "nbgrader autograde (all)"),
+    ("  nbgrader's own steps", "nbgrader own"),
+    ("  lint", "lint"),
+    ("  trusted process: new notebook", "trusted: begin"),
+    ("  execute, all", "execute (all)"),
+    ("    kernel: process start", "kernel: process start"),
+    ("    kernel: until ready", "kernel: until ready"),
+    ("    kernel: imports and probe", "kernel: imports and probe"),
+    ("    student cells", "student cells"),
+    ("    test cells (trusted)", "test cells (trusted)"),
+    ("    probe after cells", "probe after cells"),
+    ("    kernel: shutdown", "kernel: shutdown"),
+    ("    the rest", "execute other"),
+    ("  next student's kernel started early", "kernel: next one started"),
+    ("round trip to the worker", "worker round trip"),
+)
 
 
 def _env() -> dict[str, str]:
@@ -67,11 +97,14 @@ def _machine() -> str:
     return f"load average (1, 5, 15 min) {load}; cores {os.cpu_count()} (usable {usable})"
 
 
-def _timed(cmd: list[str], cwd: Path, log: Path) -> tuple[float, int]:
+def _timed(
+    cmd: list[str], cwd: Path, log: Path, extra: dict[str, str] | None = None
+) -> tuple[float, int]:
     """Run ``cmd`` in ``cwd`` with its output into ``log``; (wall seconds, exit status)."""
+    env = {**_env(), **(extra or {})}
     with log.open("w") as out:
         start = time.perf_counter()
-        done = subprocess.run(cmd, cwd=cwd, env=_env(), stdout=out, stderr=subprocess.STDOUT)
+        done = subprocess.run(cmd, cwd=cwd, env=env, stdout=out, stderr=subprocess.STDOUT)
         seconds = time.perf_counter() - start
     return seconds, done.returncode
 
@@ -91,9 +124,16 @@ def _tail(log: Path, lines: int = 30) -> str:
 
 
 # ----------------------------------------------------------------------------- the class
+def _bank(assignment: str) -> list:
+    """The bank's wrong variants that both graders score by the tests: not those that hand
+    the work to the library (``course grade``'s static check refuses them, Tampering, 0
+    points; plain nbgrader has no such check and scores what their tests give)."""
+    return [w for w in BANK[assignment] if "library" not in w.label]
+
+
 def kinds(assignment: str) -> list[str]:
     """The cycle of submission kinds: right, each wrong variant of the bank, blank."""
-    return ["right", *(f"wrong: {w.label}" for w in BANK[assignment]), "blank"]
+    return ["right", *(f"wrong: {w.label}" for w in _bank(assignment)), "blank"]
 
 
 def student_ids(count: int) -> list[str]:
@@ -119,7 +159,7 @@ def make_template(tmp: Path, assignment: str, students: int) -> tuple[Path, dict
     source = nbformat.read(source_path, as_version=4)
     release = nbformat.read(release_path, as_version=4)
     notebooks = {"right": fill_release(release, source), "blank": release}
-    for wrong in BANK[assignment]:
+    for wrong in _bank(assignment):
         notebooks[f"wrong: {wrong.label}"] = fill_release(
             release, source, {wrong.function: wrong.source}
         )
@@ -200,12 +240,15 @@ def run_plain(course: Path, assignment: str) -> tuple[float, int]:
     return seconds, status
 
 
-def run_course(course: Path, assignment: str, jobs: int) -> tuple[float, int]:
+def run_course(
+    course: Path, assignment: str, jobs: int, timings: Path | None = None
+) -> tuple[float, int]:
     log = course / "bench-course.log"
     cmd = [str(VENV_BIN / "course"), "grade", assignment, "--no-progress"]
     if jobs:
         cmd[3:3] = ["--jobs", str(jobs)]
-    seconds, status = _timed(cmd, course, log)
+    extra = {TIMINGS_ENV: str(timings)} if timings is not None else {}
+    seconds, status = _timed(cmd, course, log, extra)
     text = log.read_text(errors="replace")
     for line in text.splitlines():  # the summary line and any note about the sandbox
         if line.startswith("Autograded ") or "sandbox" in line.lower():
@@ -213,6 +256,65 @@ def run_course(course: Path, assignment: str, jobs: int) -> tuple[float, int]:
     if status != 0:
         print(f"course grade exited with {status}; its output ends:\n{_tail(log)}")
     return seconds, status
+
+
+def measure_floor(course: Path, assignment: str, kernels: int = 3) -> float:
+    """Seconds the solution notebook's code cells take in an already started kernel.
+
+    The notebook of ``solutions/<assignment>/`` holds the right answers and every test
+    (visible and hidden): what one right submission runs when graded. Each of ``kernels``
+    plain kernels (``python3``, this environment) is started and made ready first, then the
+    cells are timed, run in the release folder; the median is returned.
+    """
+    from nbclient import NotebookClient
+
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    script = generate_script()
+    source = notebook_path(course, script.SOLUTIONS, assignment)
+    release = notebook_path(course, script.EXERCISES, assignment).parent
+    samples = []
+    for _ in range(kernels):
+        nb = nbformat.read(source, as_version=4)
+        client = NotebookClient(nb, timeout=600, kernel_name="python3", allow_errors=True)
+        with client.setup_kernel(cwd=str(release)):
+            client.wait_for_reply(client.kc.kernel_info())
+            start = time.perf_counter()
+            for index, cell in enumerate(nb.cells):
+                if cell.cell_type == "code":
+                    client.execute_cell(cell, index)
+            samples.append(time.perf_counter() - start)
+    return statistics.median(samples)
+
+
+def phase_table(log: Path) -> list[str]:
+    """The per-student table of the timing log (medians over its lines), as text lines."""
+    rows = []
+    for line in log.read_text().splitlines() if log.is_file() else []:
+        try:
+            row = json.loads(line)
+        except ValueError:
+            continue
+        inner = ("lint", "trusted: begin", "execute (all)", "kernel: next one started")
+        if "nbgrader autograde (all)" in row:
+            row["nbgrader own"] = row["nbgrader autograde (all)"] - sum(
+                row.get(k, 0.0) for k in inner
+            )
+        if "execute (all)" in row:
+            row["execute other"] = row["execute (all)"] - sum(
+                row.get(k, 0.0) for _, k in PHASES[7:14]
+            )
+        rows.append(row)
+    if not rows:
+        return ["(no timing log: this `course grade` writes none)"]
+    out = [f"{'phase (per student, one slot)':<40}{'median [s]':>11}{'mean [s]':>10}{'n':>5}"]
+    for label, key in PHASES:
+        values = [r[key] for r in rows if isinstance(r.get(key), (int, float))]
+        if values:
+            out.append(
+                f"{label:<40}{statistics.median(values):>11.3f}"
+                f"{statistics.fmean(values):>10.3f}{len(values):>5}"
+            )
+    return out
 
 
 def has_jobs_option() -> bool:
@@ -269,7 +371,8 @@ def main(argv: list[str] | None = None) -> int:
                     seconds, status = run_plain(plain, args.assignment)
                     label = "nbgrader autograde"
                 else:
-                    seconds, status = run_course(course, args.assignment, args.jobs)
+                    timings = tmp / f"run{rep + 1}" / "timings.jsonl"
+                    seconds, status = run_course(course, args.assignment, args.jobs, timings)
                     label = course_label
                 times[method].append(seconds)
                 print(f"run {rep + 1}/{args.repeats}: {label} {seconds:.1f} s", flush=True)
@@ -287,6 +390,8 @@ def main(argv: list[str] | None = None) -> int:
                 diff += differences(reference, scores_plain, ("plain run 1", "plain"), who)
             problems += [f"run {rep + 1}: {line}" for line in diff]
 
+        cells_s = measure_floor(template, args.assignment)
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
         plain_s = statistics.median(times["plain"])
         course_s = statistics.median(times["course"])
         n = len(students)
@@ -307,6 +412,14 @@ def main(argv: list[str] | None = None) -> int:
             f"ratio {course_label} / plain serial: wall time {course_s / plain_s:.2f}, "
             f"throughput {plain_s / course_s:.2f}x"
         )
+        floor = cells_s * n / cores
+        print(
+            f"floor (the cells alone): {cells_s:.2f} s per notebook in a started kernel "
+            f"x {n} / {cores} cores = {floor:.1f} s; {course_label} is {course_s / floor:.1f}x "
+            f"the floor, nbgrader autograde {plain_s / floor:.1f}x"
+        )
+        print()
+        print("\n".join(phase_table(tmp / "run1" / "timings.jsonl")))
         if problems:
             print(f"scores identical: NO ({len(problems)} problem(s))")
             print("\n".join(f"  {line}" for line in problems))

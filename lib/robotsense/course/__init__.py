@@ -14,7 +14,14 @@
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
+
+# jsonschema (under nbformat) imports rfc3987_syntax when it is installed, to check the
+# "iri" string formats, and that compiles 38 grammars at import: 1.5 s per `course` process
+# on a quiet machine, up to 7 s on a loaded one. No schema that nbformat or nbgrader checks
+# uses those formats; without the module jsonschema skips them.
+sys.modules.setdefault("rfc3987_syntax", None)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -38,7 +38,8 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Iterator, Sequence
+import types
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -46,7 +47,17 @@ from .intake import intake
 from .layout import Course, NbgraderResult, nbgrader_env
 
 MARK = "@@course-autograde-result "
+#: Environment variable naming a file to which each slot appends, per student, one JSON line
+#: of the seconds spent in each phase (``scripts/bench_grading.py`` reads it).
+TIMINGS_ENV = "COURSE_GRADE_TIMINGS"
 READY = "@@course-autograde-ready"
+#: The worker's command line after ``python -c``: ``rfc3987_syntax``, which jsonschema (under
+#: nbformat) imports if it is installed, compiles 38 grammars when imported, seconds of CPU
+#: for the "iri" string formats that no notebook schema uses; the worker runs without it.
+WORKER_BOOT = (
+    "import sys; sys.modules.setdefault('rfc3987_syntax', None); "
+    "from robotsense.course.autograde import _worker; sys.exit(_worker(sys.argv[1]))"
+)
 #: Seconds a worker may take to import nbgrader and read the configuration.
 STARTUP_LIMIT = 600.0
 
@@ -76,6 +87,7 @@ class GradeOptions:
     sandbox: str = "auto"
     limits: dict = field(default_factory=dict)
     trusted: bool = True  # test cells in the trusted process (False: in the kernel, as before)
+    cluster: str | None = None  # a Dask scheduler's address: grade there (.cluster)
 
     def __post_init__(self) -> None:
         if not isinstance(self.jobs, int) or self.jobs < 1:
@@ -97,12 +109,61 @@ def _die_with_parent() -> None:
             os._exit(1)
 
 
+def _once_per_job() -> None:
+    """What nbgrader would do again for every notebook, done once for the worker's life.
+
+    * ``jsonschema.validate``, which nbgrader's metadata check calls for every cell, checks
+      the schema against its meta-schema and builds a validator each time; here each
+      schema is checked once and its validator kept (the same errors are raised: the best
+      match of the validator's errors, as ``jsonschema.validate`` does).
+    * The scratch gradebook is a throw-away copy (the parent copies each result into the
+      course's gradebook in one transaction): its SQLite connections do not wait for the
+      disk at each commit (``synchronous=OFF``).
+    """
+    import jsonschema
+    from nbgrader.nbgraderformat import common
+    from sqlalchemy import event
+    from sqlalchemy.engine import Engine
+
+    validators: dict[int, tuple] = {}
+
+    def validate(instance, schema, *args, **kwargs):
+        if args or kwargs:
+            return jsonschema.validate(instance, schema, *args, **kwargs)
+        entry = validators.get(id(schema))
+        if entry is None or entry[0] is not schema:
+            cls = jsonschema.validators.validator_for(schema)
+            cls.check_schema(schema)
+            entry = validators[id(schema)] = (schema, cls(schema))
+        error = jsonschema.exceptions.best_match(entry[1].iter_errors(instance))
+        if error is not None:
+            raise error
+        return None
+
+    common.jsonschema = types.SimpleNamespace(validate=validate)
+
+    @event.listens_for(Engine, "connect")
+    def _no_sync(connection, _record) -> None:
+        if type(connection).__module__.startswith("sqlite3"):
+            cursor = connection.cursor()
+            cursor.execute("PRAGMA synchronous=OFF")
+            cursor.close()
+
+
 def _worker(settings_file: str) -> int:
     _die_with_parent()
+    settings = json.loads(Path(settings_file).read_text())
+    helper = None
+    if settings.get("trusted", True):  # it imports the library while nbgrader is imported here
+        from .trusted import TrustedProcess
+
+        helper = TrustedProcess(Path(settings["kernels"]) / f"trusted-{os.getpid()}.log")
+        with contextlib.suppress(Exception):
+            helper.launch()
     from nbgrader.apps import NbGraderAPI
     from nbgrader.coursedir import CourseDirectory
 
-    settings = json.loads(Path(settings_file).read_text())
+    _once_per_job()
     config = Course(settings["root"]).config
     scratch = settings["scratch_course"]
     config.CourseDirectory.root = scratch
@@ -113,6 +174,7 @@ def _worker(settings_file: str) -> int:
     config.GuardedExecute.sandbox = settings["sandbox"]
     config.GuardedExecute.limits = settings["limits"]
     config.GuardedExecute.trusted = bool(settings.get("trusted", True))
+    config.GuardedExecute.spare = True  # one notebook after another: the next kernel boots early
     if settings.get("cell_timeout"):
         config.Execute.timeout = int(settings["cell_timeout"])
     os.chdir(scratch)
@@ -121,19 +183,27 @@ def _worker(settings_file: str) -> int:
     assignment = settings["assignment"]
     sys.stdout.write(READY + "\n")
     sys.stdout.flush()
-    from .execute import NOTES
+    from . import execute
+    from .execute import NOTES, TIMINGS
+
+    if helper is not None and execute._TRUSTED is None:
+        execute._TRUSTED = helper  # the same log path as GuardedExecute._helper's
 
     for line in sys.stdin:
         student = line.strip()
         if not student:
             continue
         NOTES.clear()
+        TIMINGS.clear()
+        start = time.perf_counter()
         result = api.autograde(assignment, student, force=True, create=True)
+        TIMINGS["nbgrader autograde (all)"] = time.perf_counter() - start
         out = {
             "student": student,
             "success": bool(result.get("success")),
             "log": result.get("log", "") + result.get("error", ""),
             "notes": list(NOTES),
+            "timings": dict(TIMINGS),
         }
         sys.stdout.write(MARK + json.dumps(out) + "\n")
         sys.stdout.flush()
@@ -188,12 +258,44 @@ class _Slot:
         self.proc: subprocess.Popen | None = None
         self.lines: queue.Queue = queue.Queue()
         self.notes: list[str] = []  # the worker's notes on the last student graded
+        self.timings: dict[str, float] = {}  # phase -> seconds, for the timing log
+        self._last_end: float | None = None  # when the last result came back
         self.scratch.mkdir(parents=True)
         self.kernels.mkdir()
+        self._new_gradebook(self.scratch / "gradebook.db")
         # the kernel's user may pass through to its own folder, list nothing, read nothing
         for folder in (self.dir, self.kernels):
             folder.chmod(0o711)
         self.scratch.chmod(0o700)
+
+    @staticmethod
+    def _new_gradebook(path: Path) -> None:
+        """An empty gradebook at ``path``, as :class:`nbgrader.api.Gradebook` makes one, but
+        with the schema's alembic version read in this process: nbgrader runs ``alembic
+        heads`` as a program for each new database (seconds). If that fails, nothing is
+        made and nbgrader makes the database itself."""
+        with contextlib.suppress(Exception):
+            import nbgrader
+            from alembic.script import ScriptDirectory
+            from nbgrader.api import Base
+            from sqlalchemy import create_engine, text
+
+            folder = os.path.join(os.path.dirname(nbgrader.__file__), "alembic")
+            head = ScriptDirectory(folder).get_current_head()
+            if not head:
+                return
+            engine = create_engine("sqlite:///" + str(path), future=True)
+            try:
+                Base.metadata.create_all(bind=engine)
+                with engine.begin() as db:
+                    db.execute(
+                        text("CREATE TABLE alembic_version (version_num VARCHAR(32) NOT NULL)")
+                    )
+                    db.execute(
+                        text("INSERT INTO alembic_version (version_num) VALUES (:v)"), {"v": head}
+                    )
+            finally:
+                engine.dispose()
 
     def settings_file(self) -> Path:
         path = self.dir / "worker.json"
@@ -215,8 +317,15 @@ class _Slot:
         return path
 
     def start(self) -> None:
+        began = time.perf_counter()
+        try:
+            self._start()
+        finally:
+            self.timings["worker start"] = time.perf_counter() - began
+
+    def _start(self) -> None:
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "robotsense.course.autograde", str(self.settings_file())],
+            [sys.executable, "-c", WORKER_BOOT, str(self.settings_file())],
             cwd=self.scratch,
             env=nbgrader_env(),
             stdin=subprocess.PIPE,
@@ -260,6 +369,25 @@ class _Slot:
 
     def grade(self, student: str) -> NbgraderResult:
         """Send ``student`` to the worker; its result, or a timeout / death result."""
+        began = time.perf_counter()
+        self.timings = {}
+        if self._last_end is not None:  # copying the last student back, this one's intake
+            self.timings["parent: between students"] = began - self._last_end
+        try:
+            return self._grade(student)
+        finally:
+            self._last_end = time.perf_counter()
+            self.timings["worker round trip"] = self._last_end - began
+            self._log_timings(student)
+
+    def _log_timings(self, student: str) -> None:
+        path = os.environ.get(TIMINGS_ENV)
+        if path:
+            with contextlib.suppress(OSError), open(path, "a") as log:
+                row = {"student": student, "slot": self.index, "at": time.time()}
+                log.write(json.dumps({**row, **self.timings}) + "\n")
+
+    def _grade(self, student: str) -> NbgraderResult:
         self.notes = []
         if self.proc is None or self.proc.poll() is not None:
             self.start()
@@ -287,6 +415,11 @@ class _Slot:
             if line.startswith(MARK):
                 data = json.loads(line[len(MARK) :])
                 self.notes = [str(n) for n in data.get("notes", [])]
+                timings = data.get("timings")
+                if isinstance(timings, dict):
+                    self.timings.update(
+                        {str(k): float(v) for k, v in timings.items() if isinstance(v, float)}
+                    )
                 return NbgraderResult(0 if data["success"] else 1, "".join(noise) + data["log"])
             noise.append(line)
 
@@ -339,6 +472,59 @@ class Graded:
     notes: list[str]
 
 
+def grade_in_slot(
+    slot: _Slot,
+    student: str,
+    prepare: Callable[[Path], list[str]],
+    apply: Callable[[Path, Path], None],
+) -> Graded:
+    """One student's work in a job slot, shared by the local slots and the cluster workers.
+
+    ``prepare(folder)`` writes the clean hand-in into the slot's scratch ``submitted/``
+    folder and returns the notes of the intake; the slot's worker grades it; if nbgrader
+    graded it, ``apply(scratch_gradebook, autograded_folder)`` takes the result (locally:
+    :func:`apply_graded` into the course; on a cluster worker: packed as data for the
+    parent). The scratch folders of the student are emptied afterwards. An exception in
+    any step but a worker that cannot start (:class:`WorkerError`, raised) marks only this
+    student, with the reason.
+    """
+    course, assignment = slot.course, slot.assignment
+    sub = slot.scratch / course.coursedir.submitted_directory / student
+    out = slot.scratch / course.coursedir.autograded_directory / student
+    for folder in (sub, out):
+        shutil.rmtree(folder, ignore_errors=True)
+    notes: list[str] = []
+    try:
+        notes = list(prepare(sub / assignment))
+        run = slot.grade(student)
+        notes += slot.notes
+        if run.ok:
+            graded = out / assignment
+            _chmod_tree(graded)
+            apply(slot.scratch / "gradebook.db", graded)
+    except WorkerError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - reported for this student only
+        run = NbgraderResult(1, f"[course | ERROR] {type(exc).__name__}: {exc}\n")
+    finally:
+        for folder in (sub, out):
+            shutil.rmtree(folder, ignore_errors=True)
+    return Graded(student, run, notes)
+
+
+def apply_graded(course: Course, assignment: str, student: str, db: Path, graded: Path) -> None:
+    """Write one graded submission into the course: its grades from the scratch gradebook
+    ``db`` (:func:`.sync.copy_submission`, one transaction), then the autograded folder
+    ``graded`` into ``autograded/<student>/<assignment>/`` (:func:`_replace_tree`)."""
+    from nbgrader.api import Gradebook
+
+    from .sync import copy_submission
+
+    with Gradebook("sqlite:///" + str(db)) as src, course.gradebook() as dst:
+        copy_submission(src, dst, assignment, student)
+    _replace_tree(graded, course.step_path("autograded", student, assignment))
+
+
 def autograde_each(
     course: Course,
     assignment: str,
@@ -353,7 +539,7 @@ def autograde_each(
     """
     from nbgrader.api import Gradebook
 
-    from .sync import clone_assignment, copy_submission
+    from .sync import clone_assignment
 
     opts = opts or GradeOptions()
     release = course.release_dir / assignment
@@ -381,37 +567,16 @@ def autograde_each(
                         student = todo.get_nowait()
                     except queue.Empty:
                         return
-                    sub = slot.scratch / course.coursedir.submitted_directory / student
-                    out = slot.scratch / course.coursedir.autograded_directory / student
-                    for folder in (sub, out):
-                        shutil.rmtree(folder, ignore_errors=True)
-                    notes: list[str] = []
-                    # One student's intake, grading or copying back that fails marks that
-                    # student with the reason; the others are graded (a worker that cannot
-                    # start is a machine fault and stops the run).
-                    try:
-                        handed = course.step_path("submitted", student, assignment)
-                        notes = list(intake(handed, release, sub / assignment).notes)
-                        run_ = slot.grade(student)
-                        notes += slot.notes
-                        if run_.ok:
-                            graded = out / assignment
-                            _chmod_tree(graded)
-                            with lock:
-                                url = "sqlite:///" + str(slot.scratch / "gradebook.db")
-                                with Gradebook(url) as src, course.gradebook() as dst:
-                                    copy_submission(src, dst, assignment, student)
-                                _replace_tree(
-                                    graded, course.step_path("autograded", student, assignment)
-                                )
-                    except WorkerError:
-                        raise
-                    except Exception as exc:  # noqa: BLE001 - reported for this student only
-                        run_ = NbgraderResult(1, f"[course | ERROR] {type(exc).__name__}: {exc}\n")
-                    finally:
-                        for folder in (sub, out):
-                            shutil.rmtree(folder, ignore_errors=True)
-                    done.put(Graded(student, run_, notes))
+                    handed = course.step_path("submitted", student, assignment)
+
+                    def prepare(dest: Path, handed: Path = handed) -> list[str]:
+                        return list(intake(handed, release, dest).notes)
+
+                    def apply(db: Path, graded: Path, student: str = student) -> None:
+                        with lock:
+                            apply_graded(course, assignment, student, db, graded)
+
+                    done.put(grade_in_slot(slot, student, prepare, apply))
             except BaseException as exc:  # noqa: BLE001 - passed on to the parent thread
                 done.put(exc)
             finally:

@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import ast
 import asyncio
+import atexit
 import contextlib
 import json
 import os
@@ -73,6 +74,10 @@ from .sandbox import BASE_UID, Limits, choose_mode, python_binds
 #: Notes on the hand-in just graded (the tripwire's findings), read and cleared by the
 #: worker of :mod:`.autograde` after each student.
 NOTES: list[str] = []
+#: Seconds spent in each phase of the hand-in just graded (summed over its notebooks), read
+#: and cleared by the worker of :mod:`.autograde` after each student (``course grade``'s
+#: timing log, :func:`_timed`).
+TIMINGS: dict[str, float] = {}
 #: The worker's trusted test process (:class:`.trusted.TrustedProcess`), reused per notebook.
 _TRUSTED = None
 #: The user expression that asks the kernel's driver (:mod:`.driver`).
@@ -165,6 +170,16 @@ def _imports(modules: list[str]) -> str:
     return "\n".join(lines)
 
 
+@contextlib.contextmanager
+def _timed(phase: str):
+    """Add the wall time of the block to ``TIMINGS[phase]``."""
+    start = time.perf_counter()
+    try:
+        yield
+    finally:
+        TIMINGS[phase] = TIMINGS.get(phase, 0.0) + time.perf_counter() - start
+
+
 def _error(ename: str, evalue: str) -> NotebookNode:
     return NotebookNode(
         output_type="error", ename=ename, evalue=evalue, traceback=[f"{ename}: {evalue}"]
@@ -179,6 +194,60 @@ def is_test_cell(cell: NotebookNode) -> bool:
 def _cell_name(cell: NotebookNode, index: int) -> str:
     grade_id = cell.metadata.get("nbgrader", {}).get("grade_id")
     return f"cell {index + 1} ({grade_id})" if grade_id else f"cell {index + 1}"
+
+
+#: The kernel started for the next notebook (:meth:`GuardedExecute._start_spare`):
+#: (key, kernel manager, its folder), or None.
+_SPARE: tuple | None = None
+_MODES: dict[str, str] = {}
+
+
+def _mode(requested: str) -> str:
+    """:func:`.sandbox.choose_mode`, probed once per process."""
+    if requested not in _MODES:
+        _MODES[requested] = choose_mode(requested)
+    return _MODES[requested]
+
+
+def _remove_dir(kernel_dir: Path) -> None:
+    """Remove a kernel's folder (its ipc folder opened first) and its settings file."""
+    with contextlib.suppress(OSError):
+        (kernel_dir / "ipc").chmod(0o755)  # a folder without write permission: not emptied
+    shutil.rmtree(kernel_dir, ignore_errors=True)
+    Path(f"{kernel_dir}.json").unlink(missing_ok=True)
+
+
+def _take_spare(key: str):
+    """The spare kernel (manager, folder) if it was started for the same settings and its
+    process still runs; else None (a spare that does not fit is discarded)."""
+    global _SPARE
+    spare, _SPARE = _SPARE, None
+    if spare is None:
+        return None
+    spare_key, km, kernel_dir = spare
+    try:
+        alive = spare_key == key and run_sync(km.is_alive)()
+    except Exception:  # noqa: BLE001
+        alive = False
+    if alive:
+        return km, kernel_dir
+    _SPARE = spare
+    _discard_spare()
+    return None
+
+
+def _discard_spare() -> None:
+    """Kill the spare kernel, if any, and remove its folder (also at the worker's exit)."""
+    global _SPARE
+    spare, _SPARE = _SPARE, None
+    if spare is not None:
+        _key, km, kernel_dir = spare
+        with contextlib.suppress(Exception):
+            run_sync(km.shutdown_kernel)(now=True)
+        _remove_dir(kernel_dir)
+
+
+atexit.register(_discard_spare)
 
 
 class SandboxedKernelManager(AsyncKernelManager):
@@ -209,22 +278,48 @@ class GuardedExecute(Execute):
     restarts = Integer(
         3, help="kernels restarted per notebook after one did not stop at the time limit"
     ).tag(config=True)
+    spare = Bool(
+        False,
+        help="after each notebook, start the next notebook's kernel (the grading worker: "
+        "one notebook after another in one process)",
+    ).tag(config=True)
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         kwargs.setdefault("kernel_manager_class", SandboxedKernelManager)
+        # the kernel is thrown away after its notebook: killed (with its sandbox), not asked
+        # to shut down and waited for
+        kwargs.setdefault("shutdown_kernel", "immediate")
         super().__init__(*args, **kwargs)
 
     # ----------------------------------------------------------------- the kernel
     def create_kernel_manager(self):  # noqa: D102 - nbclient's hook
         self._limits = Limits(**self.limits)
-        mode = choose_mode(self.sandbox)
+        tests = [c.source for c in self.nb.cells if c.cell_type == "code" and is_test_cell(c)]
+        self._preload = modules_to_watch(tests)
+        if self.trusted:
+            self._preload.append("robotsense.course.driver")
+        self._adopted = False
+        spare = _take_spare(self._kernel_key())
+        if spare is not None:  # started after the last notebook, no code run in it yet
+            self.km, self._kernel_dir = spare
+            self._adopted = True
+            return self.km
+        self.km, self._kernel_dir = self._new_kernel_manager(self._preload)
+        return self.km
+
+    def _kernel_key(self) -> str:
+        """What a kernel started for one notebook must share with the next to serve it."""
+        return json.dumps([self._limits.as_dict(), _mode(self.sandbox), self.slot, self.scratch])
+
+    def _new_kernel_manager(self, preload: list[str]):
+        """A kernel manager for a new sandboxed kernel in a new folder: (manager, folder)."""
+        mode = _mode(self.sandbox)
         base = Path(self.scratch or tempfile.gettempdir())
         base.mkdir(parents=True, exist_ok=True)
         kernel_dir = Path(tempfile.mkdtemp(prefix="kernel-", dir=base))
         kernel_dir.chmod(0o755)
         for sub in ("home", "work", "ipc", "tmp"):
             (kernel_dir / sub).mkdir()
-        self._kernel_dir = kernel_dir
         settings = {
             "kernel_dir": str(kernel_dir),
             "limits": self._limits.as_dict(),
@@ -233,13 +328,14 @@ class GuardedExecute(Execute):
             "path": os.pathsep.join([str(Path(sys.executable).parent), "/usr/bin", "/bin"]),
             "mode": mode,
             "binds": python_binds(),
+            "preload": list(preload),
         }
         settings_file = base / f"{kernel_dir.name}.json"
         settings_file.write_text(json.dumps(settings))
-        self.km = self.kernel_manager_class(
+        km = self.kernel_manager_class(
             config=self.config, transport="ipc", ip=str(kernel_dir / "ipc" / "kernel")
         )
-        self.km._kernel_spec = KernelSpec(
+        km._kernel_spec = KernelSpec(
             argv=[
                 sys.executable,
                 "-m",
@@ -252,15 +348,56 @@ class GuardedExecute(Execute):
             language="python",
             interrupt_mode="message",
         )
-        self.km.kernel_name = "python3"
-        return self.km
+        km.kernel_name = "python3"
+        return km, kernel_dir
+
+    def _start_spare(self) -> None:
+        """Start the kernel of the next notebook now (``spare``): it boots while nbgrader
+        finishes this notebook and begins the next. A new process in a new folder, in which
+        no code but the imports of ``preload`` runs before its notebook's cells."""
+        global _SPARE
+        _discard_spare()
+        try:
+            km, kernel_dir = self._new_kernel_manager(getattr(self, "_preload", []))
+        except Exception:  # noqa: BLE001 - no spare: the next notebook starts its own
+            return
+        extra = list(self.extra_arguments)
+        if self.ipython_hist_file and not any(
+            a.startswith("--HistoryManager.hist_file") for a in extra
+        ):
+            extra.append(f"--HistoryManager.hist_file={self.ipython_hist_file}")
+        try:
+            with _timed("kernel: next one started"):
+                run_sync(km.start_kernel)(extra_arguments=extra)
+        except Exception:  # noqa: BLE001
+            _remove_dir(kernel_dir)
+            return
+        _SPARE = (self._kernel_key(), km, kernel_dir)
+
+    def start_new_kernel(self, **kwargs: Any) -> None:  # noqa: D102 - nbclient's, timed
+        with _timed("kernel: process start"):
+            run_sync(self.async_start_new_kernel)(**kwargs)
+
+    def start_new_kernel_client(self):  # noqa: D102 - nbclient's, timed
+        with _timed("kernel: until ready"):
+            if self._adopted:
+                self._adopted = False
+                try:
+                    return run_sync(self.async_start_new_kernel_client)()
+                except Exception:  # noqa: BLE001 - the spare did not come up: a new kernel
+                    self._remove_kernel_dir()
+                    self.km, self._kernel_dir = self._new_kernel_manager(self._preload)
+                    run_sync(self.async_start_new_kernel)()
+            return run_sync(self.async_start_new_kernel_client)()
+
+    def _cleanup_kernel(self) -> None:  # noqa: D102 - nbclient's, timed
+        with _timed("kernel: shutdown"):
+            run_sync(self._async_cleanup_kernel)()
 
     def _remove_kernel_dir(self) -> None:
         kernel_dir = getattr(self, "_kernel_dir", None)
         if kernel_dir is not None:
-            self._seal_ipc(False)  # a folder without write permission could not be emptied
-            shutil.rmtree(kernel_dir, ignore_errors=True)
-            Path(f"{kernel_dir}.json").unlink(missing_ok=True)
+            _remove_dir(kernel_dir)
 
     # ------------------------------------------------------------------ the run
     def preprocess(self, nb, resources=None, km=None):  # noqa: D102 - nbconvert's API
@@ -271,11 +408,14 @@ class GuardedExecute(Execute):
         self._student_sources: list[str] = []
         self._sent_sources = 0
         self._restarted = 0
-        self._refused = self._lint(nb) if self.lint else None
+        with _timed("lint"):
+            self._refused = self._lint(nb) if self.lint else None
         if self.trusted:
-            self._helper().begin()
+            with _timed("trusted: begin"):
+                self._helper().begin()
         try:
-            nb, resources = super().preprocess(nb, resources, km)
+            with _timed("execute (all)"):
+                nb, resources = super().preprocess(nb, resources, km)
             if self._refused is not None:
                 for cell in nb.cells:  # a NotRun cell scores 0 and says why already
                     if cell.cell_type != "code" or not is_test_cell(cell):
@@ -285,6 +425,8 @@ class GuardedExecute(Execute):
             return nb, resources
         finally:
             self._remove_kernel_dir()
+            if self.spare:
+                self._start_spare()
             if self._tampered is not None and self.trusted:
                 NOTES.append(
                     f"[course] tripwire: {self._tampered} (the tests ran outside the "
@@ -417,8 +559,10 @@ class GuardedExecute(Execute):
 
     def _ask_kernel(self, request: str, deadline: float, on_callback) -> dict:
         """One request to the kernel's driver; see :meth:`.trusted.TrustedProcess.run_test`."""
+        TIMINGS["kernel requests (count)"] = TIMINGS.get("kernel requests (count)", 0.0) + 1
         try:
-            result = run_sync(self._async_ask)(_ASK.format(request), deadline, on_callback)
+            with _timed("kernel requests"):
+                result = run_sync(self._async_ask)(_ASK.format(request), deadline, on_callback)
         except DeadKernelError:
             return {"dead": self._death_reason()}
         if result.get("stuck"):
@@ -568,7 +712,8 @@ class GuardedExecute(Execute):
             return cell, resources
         if self._baseline is None and self._dead is None:
             # before any student code: a failure here is the sandbox's, not the student's
-            self._start_probe()
+            with _timed("kernel: imports and probe"):
+                self._start_probe()
             if self._baseline is None:
                 raise RuntimeError("the sandboxed kernel did not answer the first probe")
         if self._dead is not None:
@@ -579,7 +724,8 @@ class GuardedExecute(Execute):
         self._nb_cut = False
         test = is_test_cell(cell)
         if test and self.trusted:
-            self._run_trusted(cell, index)
+            with _timed("test cells (trusted)"):
+                self._run_trusted(cell, index)
             if self._dead is not None:
                 return cell, resources
         else:
@@ -588,7 +734,8 @@ class GuardedExecute(Execute):
             try:
                 # test cells stay out of IPython's history (In, _ih): a later cell cannot
                 # print them
-                cell = self.execute_cell(cell, index, store_history=not test)
+                with _timed("student cells" if not test else "test cells (kernel)"):
+                    cell = self.execute_cell(cell, index, store_history=not test)
             except DeadKernelError:
                 why = self._death_reason()
                 cell.outputs.append(
@@ -644,8 +791,9 @@ class GuardedExecute(Execute):
                     )
                 )
         try:
-            digest = self._probe(_DIGEST)
-            changes = [] if digest == self._digest else self._changes(self._probe())
+            with _timed("probe after cells"):
+                digest = self._probe(_DIGEST)
+                changes = [] if digest == self._digest else self._changes(self._probe())
         except DeadKernelError:
             self._dead = f"the kernel died after {_cell_name(cell, index)}"
             return cell, resources

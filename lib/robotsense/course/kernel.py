@@ -17,6 +17,11 @@ grading worker's user (trusted code, no student code yet) and then
    its own process namespace, dying with its parent; or, in ``limits`` mode (no bwrap),
    directly by the kernel with those limits.
 
+The kernel is IPython's (``ipykernel_launcher``), started by :data:`LAUNCHER`, which first
+imports the modules of the settings' ``preload`` list (the library and numpy, which the
+grader imports before any student code anyway: done while the kernel starts, nothing is
+bound in the notebook's namespace).
+
 The kernel never sees the course folder, the gradebook, the other submissions, the
 solutions or the notebook it is grading: the worker sends it one cell at a time.
 """
@@ -31,6 +36,29 @@ import sys
 from pathlib import Path
 
 from .sandbox import Limits, bwrap_command, kernel_env
+
+#: ``python -c`` program of the kernel: import the modules named in ``sys.argv[1]`` (a JSON
+#: list; one that cannot be imported is skipped), then run IPython's kernel as
+#: ``python -m ipykernel_launcher`` does with the rest of the command line. (This module's
+#: names are not the notebook's: the kernel's shell makes its own ``__main__``.)
+LAUNCHER = (
+    "import sys, json, importlib\n"
+    "if sys.path and sys.path[0] == '':\n"
+    "    del sys.path[0]\n"
+    "for _name in json.loads(sys.argv.pop(1)):\n"
+    "    try:\n"
+    "        importlib.import_module(_name)\n"
+    "    except Exception:\n"
+    "        pass\n"
+    "from ipykernel import kernelapp\n"
+    "kernelapp.launch_new_instance()\n"
+)
+
+
+def kernel_command(python: str, connection: str, extra: list[str], preload: list[str]) -> list:
+    """The kernel's command line: :data:`LAUNCHER` with the modules to import first."""
+    names = [str(m) for m in preload if isinstance(m, str) and m.replace(".", "").isidentifier()]
+    return [python, "-c", LAUNCHER, json.dumps(names), "-f", connection, *extra]
 
 
 def _set_limits(limits: Limits, uid: int | None) -> None:
@@ -96,7 +124,7 @@ def main(argv: list[str]) -> int:
     if uid is not None:
         _chown_tree(kernel_dir, uid)
     python = settings["python"]
-    kernel = [python, "-m", "ipykernel_launcher", "-f", str(connection), *extra]
+    kernel = kernel_command(python, str(connection), extra, settings.get("preload", []))
     env = kernel_env(kernel_dir, settings["path"])
     # what the kernel (or a student's C code) writes to its own stdout/stderr goes to a file
     log = os.open(kernel_dir / "kernel.log", os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)

@@ -82,8 +82,8 @@ class KernelNoAnswer(Exception):
 # ============================================================================ framing
 def _send(fd: int, obj: Any) -> None:
     data = json.dumps(obj, allow_nan=True).encode()
-    os.write(fd, struct.pack(">Q", len(data)))
-    view = memoryview(data)
+    # the length and the message in one write: the reader wakes once per message
+    view = memoryview(struct.pack(">Q", len(data)) + data)
     while view:
         n = os.write(fd, view)
         view = view[n:]
@@ -819,12 +819,26 @@ class TrustedProcess:
     def __init__(self, log: Path | None = None) -> None:
         self.proc: subprocess.Popen | None = None
         self.log = log
+        self.ready = False
 
     def alive(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
 
     def start(self, timeout: float = 120.0) -> None:
+        self.launch()
+        self.wait_ready(timeout)
+
+    def wait_ready(self, timeout: float = 120.0) -> None:
+        """Wait for the process :meth:`launch` started to have imported the library."""
+        msg = _recv(self.proc.stdout.fileno(), time.monotonic() + timeout)
+        if msg.get("op") != "ready":
+            raise RuntimeError("the trusted test process did not start")
+        self.ready = True
+
+    def launch(self) -> None:
+        """Start the process without waiting for it (the worker does so as it starts)."""
         self.stop()
+        self.ready = False
         err = open(self.log, "ab") if self.log else subprocess.DEVNULL  # noqa: SIM115
         try:
             self.proc = subprocess.Popen(
@@ -837,9 +851,6 @@ class TrustedProcess:
         finally:
             if self.log:
                 err.close()
-        msg = _recv(self.proc.stdout.fileno(), time.monotonic() + timeout)
-        if msg.get("op") != "ready":
-            raise RuntimeError("the trusted test process did not start")
 
     def stop(self) -> None:
         if self.proc is not None:
@@ -860,6 +871,11 @@ class TrustedProcess:
 
     def begin(self) -> None:
         """A new notebook: an empty namespace (the process is started if needed)."""
+        if self.alive() and not self.ready:  # launched early: wait for it
+            try:
+                self.wait_ready()
+            except (RuntimeError, TimeoutError, EOFError, OSError, ValueError):
+                self.stop()
         if not self.alive():
             self.start()
         self.send({"op": "begin"})
@@ -882,7 +898,7 @@ class TrustedProcess:
         ``dead`` (a reason), ``stuck`` (no answer after an interrupt) or ``error``.
         """
         gone = None
-        if not self.alive():
+        if not self.alive() or not self.ready:
             self.start()
             self.send({"op": "begin"})
             self.recv(time.monotonic() + 60)

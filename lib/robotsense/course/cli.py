@@ -180,6 +180,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="grade N students at a time (default: %(default)s)",
     )
     p.add_argument(
+        "--cluster",
+        metavar="ADDRESS",
+        default=None,
+        help="grade on the Dask scheduler at ADDRESS (tcp://HOST:PORT), on workers started "
+        "with `dask worker ADDRESS` in checkouts of the same commit; each worker grades as "
+        "many students at a time as it has threads (--jobs is not used); this process "
+        "alone writes the gradebook (README: grading on a cluster)",
+    )
+    p.add_argument(
         "--sandbox",
         choices=("auto", "bwrap", "limits"),
         default="auto",
@@ -300,6 +309,7 @@ def _cmd_grade(course: Course, args: argparse.Namespace) -> int:
             cell_timeout=args.cell_timeout,
             jobs=args.jobs,
             sandbox=args.sandbox,
+            cluster=args.cluster,
         )
         mode = choose_mode(args.sandbox)
     except ValueError as exc:

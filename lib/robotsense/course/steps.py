@@ -244,7 +244,15 @@ def grade(
         file=sys.stderr,
         disable=not progress,
     )
-    runs = autograde_each(course, assignment, submitted, options)
+    if options.cluster:  # on a Dask cluster: the same Graded items, one by one
+        from .cluster import cluster_each
+
+        def say(message: str) -> None:
+            bar.write(message, file=sys.stderr)
+
+        runs = cluster_each(course, assignment, submitted, options, say=say)
+    else:
+        runs = autograde_each(course, assignment, submitted, options)
     while True:
         try:
             item = next(runs)

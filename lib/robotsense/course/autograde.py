@@ -427,9 +427,10 @@ class _Slot:
 SCRATCH_PREFIX = "course-grade-"
 
 
-def _remove_stale_scratch() -> None:
-    """Delete scratch folders of earlier runs whose process is gone (killed, not ended)."""
-    for folder in Path(tempfile.gettempdir()).glob(SCRATCH_PREFIX + "*"):
+def _remove_stale_scratch(prefix: str = SCRATCH_PREFIX) -> None:
+    """Delete scratch folders ``<tmp>/<prefix>*`` of earlier runs whose process (the pid in
+    their file ``pid``) is gone: killed, not ended."""
+    for folder in Path(tempfile.gettempdir()).glob(prefix + "*"):
         try:
             pid = int((folder / "pid").read_text())
         except (OSError, ValueError):

@@ -213,17 +213,9 @@ RUN_PREFIX = "course-cluster-run-"
 
 def remove_stale_runs() -> None:
     """Delete the scratch courses of runs whose worker process is gone (it was killed)."""
-    for folder in Path(tempfile.gettempdir()).glob(RUN_PREFIX + "*"):
-        try:
-            pid = int((folder / "pid").read_text())
-        except (OSError, ValueError):
-            continue
-        try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            shutil.rmtree(folder, ignore_errors=True)
-        except PermissionError:
-            pass
+    from .autograde import _remove_stale_scratch
+
+    _remove_stale_scratch(RUN_PREFIX)
 
 
 class _Run:

@@ -36,7 +36,8 @@ from pathlib import Path
 from types import ModuleType
 
 import nbformat
-from wrong_implementations import BANK, HINTS, Wrong
+from wrong_bank import Wrong
+from wrong_implementations import BANK
 
 ROOT = Path(__file__).resolve().parent.parent
 SOLUTION_MARKERS = ("### BEGIN SOLUTION", "### END SOLUTION")
@@ -292,7 +293,7 @@ def total_points(nb) -> float:
 
 
 # ----------------------------------------------------------------------------- assignment checks
-# The checks every assignment must pass, shared by tests/test_assignment_NN_*.py.
+# The checks every assignment must pass, run for each one by tests/test_assignments.py.
 # Structure (fast): tasks, points, one graded function per solution cell with the
 # library's name and signature, solutions with numpy and math only, visible and hidden
 # tests per function. Autograding (slow): one nbgrader autograde run per assignment
@@ -419,9 +420,9 @@ def check_tests_per_function(assignment: str) -> None:
             assert lines[-1] == "### END HIDDEN TESTS"
 
 
-def check_bank(assignment: str, min_entries: int = 7) -> None:
+def check_bank(assignment: str, min_entries: int = 8) -> None:
     bank = BANK[assignment]
-    assert len(bank) >= min_entries
+    assert len(bank) >= min_entries, f"{len(bank)} wrong implementations, want >= {min_entries}"
     assert len({w.label for w in bank}) == len(bank), "labels must be unique"
     nb = source_notebook(assignment)
     tasks, cells = tasks_of(nb), graded_test_cells(nb)
@@ -533,7 +534,7 @@ def check_wrong(result, wrong: Wrong) -> None:
         f"{cell.text}"
     )
     assert "GradingError" not in cell.text and not cell.stderr
-    if wrong.label in HINTS:  # in the message itself, not in the cell's source code
-        assert HINTS[wrong.label] in cell.errors[0].get("evalue", ""), (
-            f"{wrong.label}: the feedback lacks the hint {HINTS[wrong.label]!r}:\n{cell.text}"
+    if wrong.hint is not None:  # in the message itself, not in the cell's source code
+        assert wrong.hint in cell.errors[0].get("evalue", ""), (
+            f"{wrong.label}: the feedback lacks the hint {wrong.hint!r}:\n{cell.text}"
         )

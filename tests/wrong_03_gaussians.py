@@ -1,12 +1,12 @@
-"""Wrong implementations of assignment 03_gaussians (see wrong_implementations.py).
+"""The bank of assignment 03_gaussians (the convention: ``wrong_bank.py``).
 
-Each entry is a whole solution cell with one typical mistake and the grade_id of the test
-cell that must catch it; ``HINTS`` gives a piece of the hint that cell must print.
+``WRONG``: solution cells with one typical mistake each, written with numpy and math;
+``RIGHT``: correct solutions written another way.
 """
 
 from __future__ import annotations
 
-from wrong_implementations import Wrong
+from wrong_bank import Bank, Wrong
 
 ASSIGNMENT = "03_gaussians"
 
@@ -71,7 +71,8 @@ _TRANSFORM_HEAD = """
         raise ValueError("b must have shape (m,)")
 """
 
-WRONG: list[Wrong] = [
+WRONG = Bank(ASSIGNMENT)
+WRONG += [
     Wrong(
         "variance with n - 1 (ddof=1) where the moments are population moments",
         "moments",
@@ -90,6 +91,7 @@ WRONG: list[Wrong] = [
 """
         + _MOMENTS_TAIL,
         "moments_tests",
+        hint="not by n - 1",
     ),
     Wrong(
         "standard deviation returned for the variance",
@@ -109,6 +111,7 @@ WRONG: list[Wrong] = [
 """
         + _MOMENTS_TAIL,
         "moments_tests",
+        hint="not the standard deviation",
     ),
     Wrong(
         "histogram weights not normalised",
@@ -128,6 +131,7 @@ WRONG: list[Wrong] = [
 """
         + _MOMENTS_TAIL,
         "moments_tests",
+        hint="normalise the weights",
     ),
     Wrong(
         "kurtosis not in excess (3 not subtracted)",
@@ -146,6 +150,7 @@ WRONG: list[Wrong] = [
 """
         + _MOMENTS_TAIL,
         "moments_tests",
+        hint="excess kurtosis",
     ),
     Wrong(
         "zero variance not rejected (nan skewness and kurtosis)",
@@ -180,6 +185,7 @@ def fit_gaussian(Z, p=None):
     return mean, cov
 """,
         "fit_gaussian_tests",
+        hint="np.cov divides by n - 1",
     ),
     Wrong(
         "semi-axes are the eigenvalues (no square root)",
@@ -195,6 +201,7 @@ def fit_gaussian(Z, p=None):
     return np.array([lam1, max(lam2, 0.0)]), 0.5 * math.atan2(2 * b, a - d)
 """,
         "ellipse_axes_tests",
+        hint="square roots of the eigenvalues",
     ),
     Wrong(
         "angle of the major eigenvector not wrapped to (-pi/2, pi/2]",
@@ -209,6 +216,7 @@ def fit_gaussian(Z, p=None):
     return np.sqrt(np.clip(lam[::-1], 0.0, None)), math.atan2(major[1], major[0])
 """,
         "ellipse_axes_tests",
+        hint="an axis has no direction",
     ),
     Wrong(
         "sum of twelve uniforms without the factor 1/2",
@@ -224,6 +232,7 @@ def fit_gaussian(Z, p=None):
     return float(x) if x.ndim == 0 else x
 """,
         "sample_normal_tests",
+        hint="the 1/2 is missing",
     ),
     Wrong(
         "uniforms on (-var, var): b = var instead of sqrt(var)",
@@ -238,6 +247,7 @@ def fit_gaussian(Z, p=None):
     return float(x) if x.ndim == 0 else x
 """,
         "sample_normal_tests",
+        hint="b = sqrt(var)",
     ),
     Wrong(
         "every candidate kept (no test of y <= f(x))",
@@ -252,6 +262,7 @@ def fit_gaussian(Z, p=None):
 """
         + _REJECTION_TAIL,
         "sample_rejection_tests",
+        hint="keep a candidate x only if y <= f(x)",
     ),
     Wrong(
         "y drawn from rand(0, 1) instead of rand(0, f_max)",
@@ -271,6 +282,7 @@ def fit_gaussian(Z, p=None):
 """
         + _REJECTION_TAIL,
         "sample_rejection_tests",
+        hint="draw y from rand(0, f_max)",
     ),
     Wrong(
         "a wrong bound f_max not detected",
@@ -296,6 +308,7 @@ def fit_gaussian(Z, p=None):
     return a @ m + off, a @ c
 """,
         "transform_linear_tests",
+        hint="from both sides",
     ),
 ]
 
@@ -322,6 +335,7 @@ WRONG += [
     return float(w), float(var)
 """,
         "fusion_weight_tests",
+        hint="not the inverse standard deviations",
     ),
     Wrong(
         "fusion weights swapped (more weight to the noisier sensor)",
@@ -333,6 +347,7 @@ WRONG += [
     return float(w), float(var)
 """,
         "fusion_weight_tests",
+        hint="the weights are swapped",
     ),
     Wrong(
         "fusion weight ignores the covariance of the two sensors",
@@ -344,6 +359,7 @@ WRONG += [
     return float(w), float(var)
 """,
         "fusion_weight_tests",
+        hint="keep the covariance",
     ),
     Wrong(
         "fusion weight with np.cov's sample covariance (n - 1)",
@@ -362,6 +378,7 @@ def fusion_weight(Z):
     return float(w), float(var)
 """,
         "fusion_weight_tests",
+        hint="population covariance",
     ),
     Wrong(
         "fusion weight: readings that differ by a constant not rejected",
@@ -399,25 +416,146 @@ def fusion_weight(Z):
     return mean.tolist(), var.tolist(), skew.tolist(), kurt.tolist()
 """,
         "moments_tests",
+        hint="got 'list'",
     ),
 ]
 
-HINTS: dict[str, str] = {
-    "variance with n - 1 (ddof=1) where the moments are population moments": "not by n - 1",
-    "standard deviation returned for the variance": "not the standard deviation",
-    "histogram weights not normalised": "normalise the weights",
-    "kurtosis not in excess (3 not subtracted)": "excess kurtosis",
-    "covariance with n - 1 (np.cov's default)": "np.cov divides by n - 1",
-    "semi-axes are the eigenvalues (no square root)": "square roots of the eigenvalues",
-    "angle of the major eigenvector not wrapped to (-pi/2, pi/2]": "an axis has no direction",
-    "sum of twelve uniforms without the factor 1/2": "the 1/2 is missing",
-    "uniforms on (-var, var): b = var instead of sqrt(var)": "b = sqrt(var)",
-    "every candidate kept (no test of y <= f(x))": "keep a candidate x only if y <= f(x)",
-    "y drawn from rand(0, 1) instead of rand(0, f_max)": "draw y from rand(0, f_max)",
-    "covariance A cov instead of A cov A^T": "from both sides",
-    "fusion weight from the inverse standard deviations": "not the inverse standard deviations",
-    "fusion weights swapped (more weight to the noisier sensor)": "the weights are swapped",
-    "fusion weight ignores the covariance of the two sensors": "keep the covariance",
-    "fusion weight with np.cov's sample covariance (n - 1)": "population covariance",
-    "moments returns lists for one set per row": "got 'list'",
+
+# ----------------------------------------------------------------------------- right ones
+#: Correct solutions written another way (numpy's weighted averages and covariance, the
+#: eigen-decomposition, samplers that draw in another order or one candidate at a time,
+#: the fusion weight from the variance of the difference of the readings):
+#: they must get full marks too, so that the tests grade meaning, not one way of coding.
+ALTERNATIVES = {
+    "moments": """
+def moments(z, p=None):
+    z = np.asarray(z, dtype=float)
+    if z.ndim == 0 or z.shape[-1] == 0 or not np.isfinite(z).all():
+        raise ValueError("z must hold finite samples along its last axis")
+    if p is not None:
+        p = np.asarray(p, dtype=float)
+        if p.shape != z.shape or not np.isfinite(p).all() or (p < 0).any():
+            raise ValueError("p must have the shape of z and be >= 0")
+        if (p.sum(axis=-1) <= 0).any():
+            raise ValueError("p must not be all zero")
+    mean = np.average(z, axis=-1, weights=p)
+    dev = z - mean[..., None]
+    var = np.average(dev**2, axis=-1, weights=p)
+    if np.any(var <= (10 * np.finfo(float).eps * np.abs(z).max(axis=-1)) ** 2):
+        raise ValueError("z has zero variance")
+    skew = np.average(dev**3, axis=-1, weights=p) / var**1.5
+    kurt = np.average(dev**4, axis=-1, weights=p) / var**2 - 3
+    if z.ndim == 1:
+        return float(mean), float(var), float(skew), float(kurt)
+    return mean, var, skew, kurt
+""",
+    "fit_gaussian": """
+def fit_gaussian(Z, p=None):
+    Z = np.asarray(Z, dtype=float)
+    if Z.ndim != 2 or len(Z) == 0 or not np.isfinite(Z).all():
+        raise ValueError("Z must be a finite array of shape (n, k), n >= 1")
+    if p is not None:
+        p = np.asarray(p, dtype=float)
+        if p.shape != (len(Z),) or not np.isfinite(p).all() or (p < 0).any() or p.sum() <= 0:
+            raise ValueError("p must have shape (n,), be >= 0 and not all zero")
+    mean = np.average(Z, axis=0, weights=p)
+    cov = np.cov(Z.T, aweights=p, bias=True).reshape(Z.shape[1], Z.shape[1])
+    return mean, cov
+""",
+    "ellipse_axes": """
+def ellipse_axes(cov):
+    c = np.asarray(cov, dtype=float)
+    if c.shape != (2, 2) or not np.isfinite(c).all():
+        raise ValueError("cov must be a finite 2 x 2 matrix")
+    scale = np.abs(c).max()
+    if abs(c[0, 1] - c[1, 0]) > 1e-9 * scale:
+        raise ValueError("cov must be symmetric")
+    lam, vec = np.linalg.eigh(c)
+    if lam[0] < -1e-10 * scale:
+        raise ValueError("cov must be positive semi-definite")
+    if lam[1] - lam[0] <= 1e-12 * max(scale, 1e-300):
+        angle = 0.0  # a circle: every direction is an axis
+    else:
+        angle = math.atan2(vec[1, 1], vec[0, 1])
+        if angle <= -math.pi / 2:
+            angle += math.pi
+        elif angle > math.pi / 2:
+            angle -= math.pi
+    return np.sqrt(np.clip(lam[::-1], 0.0, None)), angle
+""",
+    "sample_normal": """
+def sample_normal(var, size=None, rng=None, method="exact"):
+    if method not in ("exact", "sum12"):
+        raise ValueError("method must be 'exact' or 'sum12'")
+    v = np.asarray(var, dtype=float)
+    if not np.isfinite(v).all() or (v < 0).any():
+        raise ValueError("var must be finite and >= 0")
+    std = np.sqrt(v)
+    if size is not None:
+        shape = (size,) if isinstance(size, int) else tuple(size)
+        try:
+            std = np.broadcast_to(std, shape)
+        except ValueError:
+            raise ValueError("var must broadcast to size") from None
+    shape = std.shape
+    rng = np.random.default_rng() if rng is None else rng
+    if method == "exact":
+        x = rng.normal(0.0, std)
+    else:
+        x = 0.5 * np.sum(rng.uniform(-std, std, size=(12,) + shape), axis=0)
+    return float(x) if np.ndim(x) == 0 else x
+""",
+    "sample_rejection": """
+def sample_rejection(f, b, f_max, size=None, rng=None):
+    if not callable(f) or not b > 0 or not f_max > 0:
+        raise ValueError("f must be callable, b > 0 and f_max > 0")
+    rng = np.random.default_rng() if rng is None else rng
+    n = 1 if size is None else math.prod(np.atleast_1d(size).tolist())
+    out = []
+    while len(out) < n:  # one candidate at a time, as the slide writes it
+        x = rng.uniform(-b, b)
+        y = rng.uniform(0.0, f_max)
+        fx = float(f(x))
+        if fx > f_max:
+            raise ValueError("f_max must bound f on [-b, b]")
+        if y <= fx:
+            out.append(x)
+    return out[0] if size is None else np.array(out).reshape(size)
+""",
+    "transform_linear": """
+def transform_linear(mean, cov, A, b=None):
+    m, c, a = (np.asarray(x, dtype=float) for x in (mean, cov, A))
+    if m.ndim != 1 or m.size == 0 or c.shape != (m.size, m.size):
+        raise ValueError("mean must have shape (k,) and cov (k, k)")
+    if a.ndim != 2 or a.shape[1] != m.size:
+        raise ValueError("A must have shape (m, k)")
+    off = np.zeros(len(a)) if b is None else np.asarray(b, dtype=float)
+    if off.shape != (len(a),):
+        raise ValueError("b must have shape (m,)")
+    if not all(np.isfinite(x).all() for x in (m, c, a, off)):
+        raise ValueError("inputs must be finite")
+    if not np.allclose(c, c.T):
+        raise ValueError("cov must be symmetric")
+    lam = np.linalg.eigvalsh(c)
+    if lam[0] < -1e-10 * np.abs(lam).max():
+        raise ValueError("cov must be positive semi-definite")
+    return np.einsum("ij,j->i", a, m) + off, np.einsum("ij,jk,lk->il", a, c, a)
+""",
+    "fusion_weight": """
+def fusion_weight(Z):
+    Z = np.asarray(Z, dtype=float)
+    if Z.ndim != 2 or Z.shape[1] != 2 or len(Z) < 2 or not np.isfinite(Z).all():
+        raise ValueError("Z must be a finite array of shape (n, 2), n >= 2")
+    cov = np.cov(Z.T, bias=True)
+    # the variance of the difference z1 - z2, and the minimum of the parabola v(w)
+    spread = np.var(Z[:, 0] - Z[:, 1])
+    if spread <= 1e-12 * np.trace(cov):
+        raise ValueError("z1 - z2 has no spread")
+    w = 1 - (cov[0, 0] - cov[0, 1]) / spread
+    a = np.array([w, 1 - w])
+    return float(w), float(max(a @ cov @ a, 0.0))
+""",
 }
+
+#: Correct submissions written another way (name -> {function: source}): full marks.
+RIGHT = {"alternatives": ALTERNATIVES}

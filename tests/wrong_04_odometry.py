@@ -1,17 +1,17 @@
-"""Wrong implementations of assignment 04_odometry (merged into
-``wrong_implementations.BANK`` by its ``_load_assignment_banks``).
+"""The bank of assignment 04_odometry (the convention: ``wrong_bank.py``).
 
-Each entry is a whole solution cell with one typical mistake, as a student would write
-it with numpy and math only, and the grade_id of the test cell that must catch it.
+``WRONG``: solution cells with one typical mistake each, written with numpy and math;
+``RIGHT``: correct solutions written another way.
 """
 
 from __future__ import annotations
 
-from wrong_implementations import Wrong
+from wrong_bank import Bank, Wrong
 
 ASSIGNMENT = "04_odometry"
 
-WRONG: list[Wrong] = [
+WRONG = Bank(ASSIGNMENT)
+WRONG += [
     Wrong(
         "wrap_angle with atan2(sin, cos): pi maps to +pi",
         "wrap_angle",
@@ -24,6 +24,7 @@ def wrap_angle(theta):
     return float(w) if w.ndim == 0 else w
 """,
         "wrap_angle_tests",
+        hint="pi itself maps to -pi",
     ),
     Wrong(
         "wrap_angle removes one turn only",
@@ -37,6 +38,7 @@ def wrap_angle(theta):
     return float(w) if w.ndim == 0 else w
 """,
         "wrap_angle_tests",
+        hint="one subtraction of 2 pi is not enough",
     ),
     Wrong(
         "wrap_angle accepts nan",
@@ -63,6 +65,7 @@ def encoder_to_travel(counts, cpr, wheel_radius):
     return float(travel) if travel.ndim == 0 else travel
 """,
         "encoder_to_travel_tests",
+        hint="4 counts per cycle",
     ),
     Wrong(
         "wheel angle in degrees for radians",
@@ -79,6 +82,7 @@ def encoder_to_travel(counts, cpr, wheel_radius):
     return float(travel) if travel.ndim == 0 else travel
 """,
         "encoder_to_travel_tests",
+        hint="degrees where radians are expected",
     ),
     Wrong(
         "odometry step along theta instead of theta + dtheta/2",
@@ -97,6 +101,7 @@ def diff_drive_step(pose, ds_left, ds_right, wheelbase):
                                         theta_new), axis=-1)
 """,
         "diff_drive_step_tests",
+        hint="not along theta",
     ),
     Wrong(
         "wheelbase halved in the turn",
@@ -116,6 +121,7 @@ def diff_drive_step(pose, ds_left, ds_right, wheelbase):
                                         theta_new), axis=-1)
 """,
         "diff_drive_step_tests",
+        hint="whole axle length",
     ),
     Wrong(
         "new heading not wrapped",
@@ -133,6 +139,7 @@ def diff_drive_step(pose, ds_left, ds_right, wheelbase):
                                         theta + dtheta), axis=-1)
 """,
         "diff_drive_step_tests",
+        hint="wrap the new heading",
     ),
     Wrong(
         "start pose left out of the dead-reckoning log",
@@ -156,6 +163,7 @@ def integrate_odometry(pose0, ds_left, ds_right, wheelbase):
     return np.stack(poses, axis=-2)
 """,
         "integrate_odometry_tests",
+        hint="n + 1 poses",
     ),
     Wrong(
         "dead-reckoning log indexed along the first axis",
@@ -206,6 +214,7 @@ def icc_step(pose, v_left, v_right, wheelbase, dt):
     return np.stack(np.broadcast_arrays(x_new, y_new, theta_new), axis=-1)
 """,
         "icc_step_tests",
+        hint="ICC lies to the left",
     ),
     Wrong(
         "ICC rotation by omega instead of omega * dt",
@@ -232,6 +241,7 @@ def icc_step(pose, v_left, v_right, wheelbase, dt):
     return np.stack(np.broadcast_arrays(x_new, y_new, theta_new), axis=-1)
 """,
         "icc_step_tests",
+        hint="omega * dt",
     ),
     Wrong(
         "straight line (v_r = v_l) not handled in the ICC step",
@@ -254,6 +264,7 @@ def icc_step(pose, v_left, v_right, wheelbase, dt):
     return np.stack(np.broadcast_arrays(x_new, y_new, theta_new), axis=-1)
 """,
         "icc_step_tests",
+        hint="drives straight",
     ),
 ]
 
@@ -282,6 +293,7 @@ WRONG += [
     return float(scale), float(np.sum(dr - dl) / (2 * np.pi * laps))
 """,
         "calibrate_square_run_tests",
+        hint="with the scale s",
     ),
     Wrong(
         "square run: one full turn for the whole run, whatever the laps",
@@ -292,6 +304,7 @@ WRONG += [
     return float(scale), float(scale * np.sum(dr - dl) / (2 * np.pi))
 """,
         "calibrate_square_run_tests",
+        hint="divide by 2 pi N",
     ),
     Wrong(
         "square run: scale inverted (logged over true distance)",
@@ -302,6 +315,7 @@ WRONG += [
     return float(scale), float(scale * np.sum(dr - dl) / (2 * np.pi * laps))
 """,
         "calibrate_square_run_tests",
+        hint="not its inverse",
     ),
     Wrong(
         "square run: distance from the absolute wheel travels (turns counted)",
@@ -312,6 +326,7 @@ WRONG += [
     return float(scale), float(scale * np.sum(dr - dl) / (2 * np.pi * laps))
 """,
         "calibrate_square_run_tests",
+        hint="with signs",
     ),
     Wrong(
         "square run: laps not checked (0 divides by zero, 1.5 accepted)",
@@ -346,6 +361,7 @@ def diff_drive_step(pose, ds_left, ds_right, wheelbase):
     return np.stack(np.broadcast_arrays(x, y, theta), axis=-1).tolist()
 """,
         "diff_drive_step_tests",
+        hint="returned: a list",
     ),
     Wrong(
         "encoder_to_travel with a renamed parameter (radius, not wheel_radius)",
@@ -363,26 +379,88 @@ def encoder_to_travel(counts, cpr, radius):
     return float(travel) if travel.ndim == 0 else travel
 """,
         "encoder_to_travel_tests",
+        hint="the parameters must",
     ),
 ]
 
 #: Label -> a piece of the hint the catching cell must print.
-HINTS: dict[str, str] = {
-    "wrap_angle with atan2(sin, cos): pi maps to +pi": "pi itself maps to -pi",
-    "wrap_angle removes one turn only": "one subtraction of 2 pi is not enough",
-    "encoder counts without the x4 of quadrature decoding": "4 counts per cycle",
-    "wheel angle in degrees for radians": "degrees where radians are expected",
-    "odometry step along theta instead of theta + dtheta/2": "not along theta",
-    "wheelbase halved in the turn": "whole axle length",
-    "new heading not wrapped": "wrap the new heading",
-    "start pose left out of the dead-reckoning log": "n + 1 poses",
-    "ICC on the wrong side of the robot": "ICC lies to the left",
-    "ICC rotation by omega instead of omega * dt": "omega * dt",
-    "straight line (v_r = v_l) not handled in the ICC step": "drives straight",
-    "square run: wheelbase without the scale correction": "with the scale s",
-    "square run: one full turn for the whole run, whatever the laps": "divide by 2 pi N",
-    "square run: scale inverted (logged over true distance)": "not its inverse",
-    "square run: distance from the absolute wheel travels (turns counted)": "with signs",
-    "diff_drive_step returns a list": "got 'list'",
-    "encoder_to_travel with a renamed parameter (radius, not wheel_radius)": "the parameters must",
+
+
+# ----------------------------------------------------------------------------- right ones
+#: Correct solutions written differently from the source notebook's: wrap_angle with
+#: np.mod, the dead reckoning vectorised with cumulative sums, the arc in the
+#: "x - R sin(theta) + R sin(theta + omega dt)" form, the square-run calibration from mean
+#: travels per interval. They must get full marks too.
+ALTERNATIVES = {
+    "wrap_angle": """
+def wrap_angle(theta):
+    t = np.asarray(theta, dtype=float)
+    if not np.all(np.isfinite(t)):
+        raise ValueError("theta must be finite")
+    w = np.mod(t + np.pi, 2 * np.pi) - np.pi
+    return float(w) if w.ndim == 0 else w
+""",
+    "integrate_odometry": """
+def integrate_odometry(pose0, ds_left, ds_right, wheelbase):
+    pose0 = np.asarray(pose0, dtype=float)
+    if pose0.ndim == 0 or pose0.shape[-1] != 3:
+        raise ValueError("pose0 must have shape (..., 3)")
+    if np.ndim(wheelbase) != 0 or not wheelbase > 0:
+        raise ValueError("wheelbase must be one number > 0")
+    dl, dr = np.broadcast_arrays(np.atleast_1d(ds_left), np.atleast_1d(ds_right))
+    batch, n = np.broadcast_shapes(pose0.shape[:-1], dl.shape[:-1]), dl.shape[-1]
+    ds = np.broadcast_to((dr + dl) / 2, batch + (n,))
+    dtheta = np.broadcast_to((dr - dl) / wheelbase, batch + (n,))
+    start = np.broadcast_to(pose0, batch + (3,))
+    after = start[..., 2:3] + np.cumsum(dtheta, axis=-1)
+    mid = after - dtheta / 2
+    out = np.empty(batch + (n + 1, 3))
+    out[..., 0, :] = start
+    out[..., 1:, 0] = start[..., 0:1] + np.cumsum(ds * np.cos(mid), axis=-1)
+    out[..., 1:, 1] = start[..., 1:2] + np.cumsum(ds * np.sin(mid), axis=-1)
+    out[..., 1:, 2] = after
+    out[..., 2] = np.mod(out[..., 2] + np.pi, 2 * np.pi) - np.pi
+    return out
+""",
+    "icc_step": """
+def icc_step(pose, v_left, v_right, wheelbase, dt):
+    pose = np.asarray(pose, dtype=float)
+    if pose.ndim == 0 or pose.shape[-1] != 3:
+        raise ValueError("pose must have shape (..., 3)")
+    if np.any(np.asarray(wheelbase) <= 0) or np.any(np.asarray(dt) <= 0):
+        raise ValueError("wheelbase and dt must be > 0")
+    vl, vr = np.asarray(v_left, dtype=float), np.asarray(v_right, dtype=float)
+    x, y, theta = pose[..., 0], pose[..., 1], pose[..., 2]
+    omega = (vr - vl) / wheelbase
+    v = (vr + vl) / 2
+    new = theta + omega * dt
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = v / omega
+        x_arc = x - r * np.sin(theta) + r * np.sin(new)
+        y_arc = y + r * np.cos(theta) - r * np.cos(new)
+    x_new = np.where(vr == vl, x + v * dt * np.cos(theta), x_arc)
+    y_new = np.where(vr == vl, y + v * dt * np.sin(theta), y_arc)
+    new = np.mod(new + np.pi, 2 * np.pi) - np.pi
+    return np.stack(np.broadcast_arrays(x_new, y_new, new), axis=-1)
+""",
+    "calibrate_square_run": """
+def calibrate_square_run(ds_left, ds_right, side, laps):
+    dl, dr = np.asarray(ds_left, dtype=float), np.asarray(ds_right, dtype=float)
+    if dl.ndim != 1 or len(dl) == 0 or dr.shape != dl.shape:
+        raise ValueError("ds_left and ds_right must be 1-D logs of the same length")
+    if not np.isfinite(dl).all() or not np.isfinite(dr).all() or not side > 0:
+        raise ValueError("the logs must be finite and side > 0")
+    if type(laps) is bool or int(laps) != laps or laps < 1:
+        raise ValueError("laps must be an integer >= 1")
+    # the mean travel per interval and the mean heading change per interval
+    n = len(dl)
+    scale = 4 * side * laps / (n * np.mean((dl + dr) / 2))
+    turn_per_step = np.mean(scale * (dr - dl))
+    if not scale > 0 or not turn_per_step > 0:
+        raise ValueError("the run must go forward and counter-clockwise")
+    return float(scale), float(n * turn_per_step / (2 * math.pi * laps))
+""",
 }
+
+#: Correct submissions written another way (name -> {function: source}): full marks.
+RIGHT = {"alternatives": ALTERNATIVES}

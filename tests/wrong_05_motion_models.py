@@ -1,13 +1,12 @@
-"""Wrong implementations of assignment 05_motion_models (merged into
-``wrong_implementations.BANK`` by its ``_load_assignment_banks``).
+"""The bank of assignment 05_motion_models (the convention: ``wrong_bank.py``).
 
-Each entry is a whole solution cell with one typical mistake, as a student would write
-it with numpy and math only, and the grade_id of the test cell that must catch it.
+``WRONG``: solution cells with one typical mistake each, written with numpy and math;
+``RIGHT``: correct solutions written another way.
 """
 
 from __future__ import annotations
 
-from wrong_implementations import Wrong
+from wrong_bank import Bank, Wrong
 
 ASSIGNMENT = "05_motion_models"
 
@@ -196,24 +195,28 @@ def _relative(
     )
 
 
-WRONG: list[Wrong] = [
+WRONG = Bank(ASSIGNMENT)
+WRONG += [
     Wrong(
         "atan for atan2 in relative_motion",
         "relative_motion",
         _relative(direction="np.arctan(dy / dx)"),
         "relative_motion_tests",
+        hint="use atan2(dy, dx)",
     ),
     Wrong(
         "rot1 and rot2 not wrapped",
         "relative_motion",
         _relative(wrap=False),
         "relative_motion_tests",
+        hint="wrap rot1 and rot2",
     ),
     Wrong(
         "rot1 not set to 0 when trans < 1e-9",
         "relative_motion",
         _relative(zero="pass"),
         "relative_motion_hidden_tests",
+        hint="set rot1 = 0",
     ),
     Wrong(
         "odometry density with the linear |delta| form read as a std",
@@ -224,6 +227,7 @@ WRONG: list[Wrong] = [
     var3 = (a1 * np.abs(r2) + a2 * t) ** 2"""
         ),
         "motion_model_odometry_tests",
+        hint="read as a standard",
     ),
     Wrong(
         "odometry density with the variances of the measured delta",
@@ -234,24 +238,28 @@ WRONG: list[Wrong] = [
     var3 = a1 * rot2**2 + a2 * trans**2"""
         ),
         "motion_model_odometry_tests",
+        hint="come from the hypothesis",
     ),
     Wrong(
         "angle differences in the odometry density not wrapped",
         "motion_model_odometry",
         _density(error1="rot1 - r1", error3="rot2 - r2"),
         "motion_model_odometry_tests",
+        hint="wrap the angle differences",
     ),
     Wrong(
         "theta' = theta + rot1_hat: the second rotation forgotten",
         "sample_motion_model_odometry",
         _sampler(heading="x_prev[..., 2] + rot1_hat"),
         "sample_motion_model_odometry_tests",
+        hint="both rotations turn",
     ),
     Wrong(
         "the variance passed to numpy as its scale (a standard deviation)",
         "sample_motion_model_odometry",
         _sampler(normal="rng.normal(0.0, var, size=shape)"),
         "sample_motion_model_odometry_tests",
+        hint="about var²",
     ),
     Wrong(
         "one noise draw shared by all particles",
@@ -273,12 +281,14 @@ WRONG: list[Wrong] = [
         "motion_model_velocity",
         _velocity(radius="np.hypot(x - xc, y - yc)"),
         "motion_model_velocity_tests",
+        hint="signed radius",
     ),
     Wrong(
         "final rotation gamma_hat without wrapping theta' - theta",
         "motion_model_velocity",
         _velocity(gamma="(theta1 - theta) / dt - omega_hat"),
         "motion_model_velocity_tests",
+        hint="wrap theta' - theta",
     ),
 ]
 
@@ -318,12 +328,14 @@ WRONG += [
         "fit_alpha_moments",
         _moments(features="d**2"),
         "fit_alpha_moments_tests",
+        hint="not of the measured one",
     ),
     Wrong(
         "moments fit with the linear form |delta|",
         "fit_alpha_moments",
         _moments(features="np.abs(r)"),
         "fit_alpha_moments_tests",
+        hint="linear form",
     ),
     Wrong(
         "moments fit of |e| instead of e**2",
@@ -340,17 +352,50 @@ WRONG += [
 ]
 
 #: Label -> a piece of the hint the catching cell must print.
-HINTS: dict[str, str] = {
-    "atan for atan2 in relative_motion": "use atan2(dy, dx)",
-    "rot1 and rot2 not wrapped": "wrap rot1 and rot2",
-    "rot1 not set to 0 when trans < 1e-9": "set rot1 = 0",
-    "odometry density with the linear |delta| form read as a std": "read as a standard",
-    "odometry density with the variances of the measured delta": "come from the hypothesis",
-    "angle differences in the odometry density not wrapped": "wrap the angle differences",
-    "theta' = theta + rot1_hat: the second rotation forgotten": "both rotations turn",
-    "the variance passed to numpy as its scale (a standard deviation)": "about var²",
-    "velocity model with the unsigned radius": "signed radius",
-    "final rotation gamma_hat without wrapping theta' - theta": "wrap theta' - theta",
-    "moments fit with the features of the measured motion": "not of the measured one",
-    "moments fit with the linear form |delta|": "linear form",
-}
+
+
+# ----------------------------------------------------------------------------- right ones
+#: A correct but unvectorised sampler: a Python loop over the poses, math functions and
+#: three scalar draws per pose (so its random numbers differ from the reference's). The
+#: statistical tests must give it full marks, and in well under the cell timeout.
+LOOP_SAMPLER = """
+def sample_motion_model_odometry(u, x_prev, alpha, size=None, rng=None, dist="normal"):
+    def wrap(a):
+        return a - 2 * math.pi * math.floor((a + math.pi) / (2 * math.pi))
+
+    alpha = [float(a) for a in np.ravel(alpha)]
+    if len(alpha) != 4 or min(alpha) < 0 or dist not in ("normal", "triangular"):
+        raise ValueError("alpha must be 4 values >= 0, dist 'normal' or 'triangular'")
+    x_prev = np.asarray(x_prev, dtype=float)
+    if x_prev.ndim == 0 or x_prev.shape[-1] != 3:
+        raise ValueError("x_prev must have shape (..., 3)")
+    rng = np.random.default_rng() if rng is None else rng
+    (x0, y0, t0), (x1, y1, t1) = (np.asarray(p, dtype=float) for p in u)
+    trans = math.hypot(x1 - x0, y1 - y0)
+    rot1 = 0.0 if trans < 1e-9 else wrap(math.atan2(y1 - y0, x1 - x0) - t0)
+    rot2 = wrap(t1 - t0 - rot1)
+    a1, a2, a3, a4 = alpha
+    sd = (math.sqrt(a1 * rot1**2 + a2 * trans**2),
+          math.sqrt(a3 * trans**2 + a4 * (rot1**2 + rot2**2)),
+          math.sqrt(a1 * rot2**2 + a2 * trans**2))
+
+    def sample(s):
+        if dist == "normal":
+            return rng.normal(0.0, s)
+        return math.sqrt(6) / 2 * (rng.uniform(-s, s) + rng.uniform(-s, s))
+
+    shape = x_prev.shape[:-1] if size is None else tuple(int(n) for n in np.atleast_1d(size))
+    starts = np.broadcast_to(x_prev, shape + (3,))
+    out = np.empty(shape + (3,))
+    for index in np.ndindex(*shape):
+        x, y, theta = starts[index]
+        r1 = rot1 - sample(sd[0])
+        tr = trans - sample(sd[1])
+        r2 = rot2 - sample(sd[2])
+        out[index] = (x + tr * math.cos(theta + r1), y + tr * math.sin(theta + r1),
+                      wrap(theta + r1 + r2))
+    return out
+"""
+
+#: Correct submissions written another way (name -> {function: source}): full marks.
+RIGHT = {"loops": {"sample_motion_model_odometry": LOOP_SAMPLER}}

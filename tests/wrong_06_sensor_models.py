@@ -1,13 +1,12 @@
-"""Wrong implementations of assignment 06_sensor_models (see wrong_implementations.py).
+"""The bank of assignment 06_sensor_models (the convention: ``wrong_bank.py``).
 
-Each entry is a whole solution cell with one typical mistake, as a student would write it
-with numpy and math only, and the grade_id of the test cell that must catch it; ``HINTS``
-gives a piece of the hint that cell must print.
+``WRONG``: solution cells with one typical mistake each, written with numpy and math;
+``RIGHT``: correct solutions written another way.
 """
 
 from __future__ import annotations
 
-from wrong_implementations import Wrong
+from wrong_bank import Bank, Wrong
 
 ASSIGNMENT = "06_sensor_models"
 
@@ -145,48 +144,56 @@ def _trilaterate(
     return _TRILATERATE.replace("X", x).replace("Y", y)
 
 
-WRONG = [
+WRONG = Bank(ASSIGNMENT)
+WRONG += [
     Wrong(
         "p_hit not normalised over [0, z_max]",
         "p_hit",
         _p_hit(ETA="1.0"),
         "p_hit_tests",
+        hint="integrates to 1 on [0, z_max]",
     ),
     Wrong(
         "p_hit with sigma_hit as the variance",
         "p_hit",
         _p_hit(HIT_DENS="np.exp(-0.5 * (z - ze) ** 2 / s) / math.sqrt(2 * math.pi * s)"),
         "p_hit_tests",
+        hint="sigma_hit is a standard deviation",
     ),
     Wrong(
         "p_hit not 0 beyond z_max",
         "p_hit",
         _p_hit(HIT_CUT="hit"),
         "p_hit_hidden_tests",
+        hint="p_hit is 0 for readings beyond z_max",
     ),
     Wrong(
         "p_short without its normaliser",
         "beam_model",
         _beam(SHORT="lam * np.exp(-lam * z)"),
         "beam_model_tests",
+        hint="p_short is a truncated exponential",
     ),
     Wrong(
         "p_short not cut at z*",
         "beam_model",
         _beam(SHORT_WHERE="ze > 0"),
         "beam_model_tests",
+        hint="p_short is 0 for readings beyond z*",
     ),
     Wrong(
         "p_max as a density over all z",
         "beam_model",
         _beam(AT_MAX="np.ones_like(z)"),
         "beam_model_tests",
+        hint="p_max is a point mass at z_max",
     ),
     Wrong(
         "p_rand over [0, z_max] inclusive of max readings",
         "beam_model",
         _beam(RAND_WHERE="z <= z_max"),
         "beam_model_hidden_tests",
+        hint="p_rand is uniform on [0, z_max)",
     ),
     Wrong(
         "product of raw probabilities underflowing to 0",
@@ -196,6 +203,7 @@ WRONG = [
         out = np.log(np.prod(p, axis=-1))"""
         ),
         "log_likelihood_tests",
+        hint="underflows to 0",
     ),
     Wrong(
         "log-likelihood summed over all axes",
@@ -205,30 +213,35 @@ WRONG = [
         out = np.log(p).sum()"""
         ),
         "log_likelihood_tests",
+        hint="sum over the last axis only",
     ),
     Wrong(
         "bearing error not wrapped",
         "landmark_detection_model",
         _landmark(error="a_hat - z[..., 2]"),
         "landmark_detection_model_tests",
+        hint="wrap the bearing error",
     ),
     Wrong(
         "atan for atan2 in the landmark bearing",
         "landmark_detection_model",
         _landmark(direction="np.arctan(dy / dx)"),
         "landmark_detection_model_tests",
+        hint="not atan(dy / dx)",
     ),
     Wrong(
         "trilateration without the factor 2",
         "trilaterate",
         _trilaterate(x="(a**2 + d1**2 - d2**2) / a"),
         "trilaterate_tests",
+        hint="x = (a^2 + d1^2 - d2^2) / (2 a)",
     ),
     Wrong(
         "trilateration that gives NaN when the circles barely miss",
         "trilaterate",
         _trilaterate(y="np.sqrt(d1**2 - x**2)"),
         "trilaterate_hidden_tests",
+        hint="not NaN",
     ),
 ]
 
@@ -260,18 +273,21 @@ WRONG += [
         "most_likely_candidate",
         _candidate(index="int(np.argmin(ll))"),
         "most_likely_candidate_tests",
+        hint="not the smallest",
     ),
     Wrong(
         "most likely candidate chosen by the product of densities (underflow)",
         "most_likely_candidate",
         _candidate(index="int(np.argmax(np.prod(beam_model(z, z_exp, params), axis=-1)))"),
         "most_likely_candidate_tests",
+        hint="underflows to 0",
     ),
     Wrong(
         "most likely candidate returned as a numpy integer",
         "most_likely_candidate",
         _candidate(index="np.argmax(ll)"),
         "most_likely_candidate_tests",
+        hint="a Python int",
     ),
     Wrong(
         "most likely candidate: a 1-D z_exp accepted as one candidate",
@@ -285,21 +301,34 @@ WRONG += [
     ),
 ]
 
-HINTS = {
-    "most likely candidate: the smallest log-likelihood": "not the smallest",
-    "most likely candidate chosen by the product of densities (underflow)": "underflows to 0",
-    "most likely candidate returned as a numpy integer": "a Python int",
-    "p_hit not normalised over [0, z_max]": "integrates to 1 on [0, z_max]",
-    "p_hit with sigma_hit as the variance": "sigma_hit is a standard deviation",
-    "p_hit not 0 beyond z_max": "p_hit is 0 for readings beyond z_max",
-    "p_short without its normaliser": "p_short is a truncated exponential",
-    "p_short not cut at z*": "p_short is 0 for readings beyond z*",
-    "p_max as a density over all z": "p_max is a point mass at z_max",
-    "p_rand over [0, z_max] inclusive of max readings": "p_rand is uniform on [0, z_max)",
-    "product of raw probabilities underflowing to 0": "underflows to 0",
-    "log-likelihood summed over all axes": "sum over the last axis only",
-    "bearing error not wrapped": "wrap the bearing error",
-    "atan for atan2 in the landmark bearing": "not atan(dy / dx)",
-    "trilateration without the factor 2": "x = (a^2 + d1^2 - d2^2) / (2 a)",
-    "trilateration that gives NaN when the circles barely miss": "not NaN",
-}
+
+# ----------------------------------------------------------------------------- right ones
+#: A correct beam model that loops over the readings with math functions (no arrays
+#: inside): the tests must give it full marks.
+LOOP_BEAM = """
+def beam_model(z, z_exp, params):
+    z, ze = np.broadcast_arrays(np.asarray(z, dtype=float), np.asarray(z_exp, dtype=float))
+    z_max, s, lam = params.z_max, params.sigma_hit, params.lambda_short
+    if np.any(~(z >= 0)) or np.any(~(ze >= 0)) or np.any(ze > z_max):
+        raise ValueError("z must be >= 0 and z_exp in [0, z_max]")
+
+    def cdf(t):
+        return 0.5 * (1.0 + math.erf(t / math.sqrt(2.0)))
+
+    out = np.empty(z.shape)
+    for index in np.ndindex(*z.shape):
+        r, e = float(z[index]), float(ze[index])
+        hit = 0.0
+        if r <= z_max:
+            eta = 1.0 / (cdf((z_max - e) / s) - cdf(-e / s))
+            hit = eta * math.exp(-0.5 * ((r - e) / s) ** 2) / math.sqrt(2 * math.pi * s * s)
+        short = lam * math.exp(-lam * r) / (1.0 - math.exp(-lam * e)) if r <= e and e > 0 else 0.0
+        at_max = 1.0 if r >= z_max else 0.0
+        rand = 1.0 / z_max if r < z_max else 0.0
+        out[index] = (params.w_hit * hit + params.w_short * short + params.w_max * at_max
+                      + params.w_rand * rand)
+    return float(out) if out.ndim == 0 else out
+"""
+
+#: Correct submissions written another way (name -> {function: source}): full marks.
+RIGHT = {"loops": {"beam_model": LOOP_BEAM}}

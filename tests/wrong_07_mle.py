@@ -1,12 +1,13 @@
-"""Wrong implementations of assignment 07_mle (see wrong_implementations.py).
+"""The bank of assignment 07_mle (the convention: ``wrong_bank.py``).
 
-Each entry is a whole solution cell with one typical mistake and the grade_id of the test
-cell that must catch it; ``HINTS`` gives a piece of the hint that cell must print.
+``WRONG``: solution cells with one typical mistake each, written with numpy, math and
+scipy.optimize;
+``RIGHT``: correct solutions written another way.
 """
 
 from __future__ import annotations
 
-from wrong_implementations import Wrong
+from wrong_bank import Bank, Wrong
 
 ASSIGNMENT = "07_mle"
 
@@ -59,7 +60,8 @@ _SINGULAR_CHECK = """
         raise ValueError("beacons must determine the position")
 """
 
-WRONG: list[Wrong] = [
+WRONG = Bank(ASSIGNMENT)
+WRONG += [
     Wrong(
         "log-variance term left out of the negative log-likelihood",
         "neg_log_likelihood_gaussian",
@@ -73,6 +75,7 @@ WRONG: list[Wrong] = [
     return float(nll) if nll.ndim == 0 else nll
 """,
         "neg_log_likelihood_gaussian_tests",
+        hint="ln(sigma_i**2)",
     ),
     Wrong(
         "negative log-likelihood averaged over the readings instead of summed",
@@ -87,6 +90,7 @@ WRONG: list[Wrong] = [
     return float(nll) if nll.ndim == 0 else nll
 """,
         "neg_log_likelihood_gaussian_tests",
+        hint="do not average",
     ),
     Wrong(
         "var taken for a standard deviation (squared again)",
@@ -102,6 +106,7 @@ WRONG: list[Wrong] = [
     return float(nll) if nll.ndim == 0 else nll
 """,
         "neg_log_likelihood_gaussian_tests",
+        hint="do not square it",
     ),
     Wrong(
         "fusion weights 1/sigma instead of 1/sigma**2",
@@ -114,6 +119,7 @@ WRONG: list[Wrong] = [
     return float(np.sum(w * z) / np.sum(w)), float(var_hat)
 """,
         "mle_gaussian_tests",
+        hint="not by 1/sigma_i",
     ),
     Wrong(
         "a single variance not counted once per reading (var instead of var / n)",
@@ -127,6 +133,7 @@ WRONG: list[Wrong] = [
     return float(x_hat), float(var_hat)
 """,
         "mle_gaussian_tests",
+        hint="sigma**2 / n",
     ),
     Wrong(
         "variance of the fused estimate is the sum of the variances",
@@ -139,6 +146,7 @@ WRONG: list[Wrong] = [
     return float(x_hat), float(np.sum(np.broadcast_to(v, z.shape)))
 """,
         "mle_gaussian_tests",
+        hint="inverse variances add up",
     ),
     Wrong(
         "minimiser returned as a 1-element array for a scalar x0",
@@ -157,6 +165,7 @@ WRONG: list[Wrong] = [
     return res.x
 """,
         "mle_numeric_tests",
+        hint="the shape of x0",
     ),
     Wrong(
         "extra arguments args not passed to the negative log-likelihood",
@@ -214,6 +223,7 @@ def neg_log_likelihood_ranges(position, beacons, ranges, var):
     return float(nll) if nll.ndim == 0 else nll
 """,
         "neg_log_likelihood_ranges_tests",
+        hint="not a difference of squares",
     ),
     Wrong(
         "covariance not inverted (the information matrix J^T W J returned)",
@@ -234,6 +244,7 @@ def neg_log_likelihood_ranges(position, beacons, ranges, var):
     return x, info
 """,
         "mle_pose_from_ranges_tests",
+        hint="invert J^T W J",
     ),
     Wrong(
         "covariance without the weights: (J^T J)^-1",
@@ -253,6 +264,7 @@ def neg_log_likelihood_ranges(position, beacons, ranges, var):
     return x, np.linalg.inv(jac.T @ jac)
 """,
         "mle_pose_from_ranges_tests",
+        hint="not (J^T J)^-1",
     ),
     Wrong(
         "residuals divided by the variance instead of the standard deviation",
@@ -271,6 +283,7 @@ def neg_log_likelihood_ranges(position, beacons, ranges, var):
     return x, np.linalg.inv(info)
 """,
         "mle_pose_from_ranges_tests",
+        hint="not by the variance",
     ),
     Wrong(
         "beacons that do not determine the position not detected",
@@ -326,6 +339,7 @@ WRONG += [
         "fuse_two_sensors",
         _fuse(ddof="1"),
         "fuse_two_sensors_tests",
+        hint="not by n - 1",
     ),
     Wrong(
         "fusion weights 1/sigma_k instead of 1/sigma_k**2",
@@ -338,6 +352,7 @@ WRONG += [
         "fuse_two_sensors",
         _fuse(info="1 / terms[0][2] + 1 / terms[1][2]"),
         "fuse_two_sensors_tests",
+        hint="every reading adds information",
     ),
     Wrong(
         "fusion accepts a sensor whose readings are all equal",
@@ -347,18 +362,109 @@ WRONG += [
     ),
 ]
 
-HINTS: dict[str, str] = {
-    "fusion with the sample variances (ddof=1)": "not by n - 1",
-    "fused variance without the number of readings": "every reading adds information",
-    "log-variance term left out of the negative log-likelihood": "ln(sigma_i**2)",
-    "negative log-likelihood averaged over the readings instead of summed": "do not average",
-    "var taken for a standard deviation (squared again)": "do not square it",
-    "fusion weights 1/sigma instead of 1/sigma**2": "not by 1/sigma_i",
-    "a single variance not counted once per reading (var instead of var / n)": "sigma**2 / n",
-    "variance of the fused estimate is the sum of the variances": "inverse variances add up",
-    "minimiser returned as a 1-element array for a scalar x0": "the shape of x0",
-    "squared distances compared with squared ranges": "not a difference of squares",
-    "covariance not inverted (the information matrix J^T W J returned)": "invert J^T W J",
-    "covariance without the weights: (J^T J)^-1": "not (J^T J)^-1",
-    "residuals divided by the variance instead of the standard deviation": "not by the variance",
+
+# ----------------------------------------------------------------------------- right ones
+#: Correct solutions written another way (np.average, a loop over the readings,
+#: minimize's own args, least_squares with its default method and tolerances): they must
+#: get full marks too, so that the tests grade meaning, not one way of coding.
+ALTERNATIVES = {
+    "neg_log_likelihood_gaussian": """
+def neg_log_likelihood_gaussian(theta, z, var):
+    th = np.asarray(theta, dtype=float)
+    z = np.atleast_1d(np.asarray(z, dtype=float))
+    v = np.asarray(var, dtype=float)
+    if z.ndim != 1 or z.size == 0 or v.ndim > 1 or (v.ndim == 1 and v.shape != z.shape):
+        raise ValueError("z must have shape (n,), var be a scalar or of shape (n,)")
+    if not (np.isfinite(th).all() and np.isfinite(z).all() and np.isfinite(v).all()):
+        raise ValueError("inputs must be finite")
+    if (v <= 0).any():
+        raise ValueError("var must be > 0")
+    total = np.zeros(th.shape)
+    for zi, vi in zip(z, np.broadcast_to(v, z.shape)):
+        total = total + 0.5 * ((th - zi) ** 2 / vi + math.log(2 * math.pi * vi))
+    return float(total) if total.ndim == 0 else total
+""",
+    "mle_gaussian": """
+def mle_gaussian(z, var):
+    z = np.atleast_1d(np.asarray(z, dtype=float))
+    v = np.asarray(var, dtype=float)
+    if z.ndim != 1 or z.size == 0 or v.ndim > 1 or (v.ndim == 1 and v.shape != z.shape):
+        raise ValueError("z must have shape (n,), var be a scalar or of shape (n,)")
+    if not (np.isfinite(z).all() and np.isfinite(v).all()) or (v <= 0).any():
+        raise ValueError("z must be finite and var finite and > 0")
+    weights = np.broadcast_to(1 / v, z.shape)
+    return float(np.average(z, weights=weights)), float(1 / weights.sum())
+""",
+    "mle_numeric": """
+def mle_numeric(neg_log_likelihood, x0, args=(), **kwargs):
+    if not callable(neg_log_likelihood):
+        raise ValueError("neg_log_likelihood must be callable")
+    x0 = np.asarray(x0, dtype=float)
+    if not np.isfinite(x0).all():
+        raise ValueError("x0 must be finite")
+    def f(x, *a):
+        return np.asarray(neg_log_likelihood(x.reshape(x0.shape), *a)).item()
+    f0 = np.asarray(neg_log_likelihood(x0, *args), dtype=float)
+    if f0.size != 1 or not np.isfinite(f0).all():
+        raise ValueError("neg_log_likelihood must be one finite number at x0")
+    res = optimize.minimize(f, x0.ravel(), args=tuple(args), **kwargs)
+    if not res.success:
+        raise RuntimeError(res.message)
+    return res.x.reshape(x0.shape)[()] if x0.ndim == 0 else res.x.reshape(x0.shape)
+""",
+    "neg_log_likelihood_ranges": """
+def neg_log_likelihood_ranges(position, beacons, ranges, var):
+    x, b, r, v = (np.asarray(a, dtype=float) for a in (position, beacons, ranges, var))
+    if b.ndim != 2 or b.shape[1] != 2 or len(b) == 0 or r.shape != (len(b),):
+        raise ValueError("beacons must have shape (n, 2) and ranges shape (n,)")
+    if x.ndim == 0 or x.shape[-1] != 2:
+        raise ValueError("position must have shape (..., 2)")
+    if v.ndim > 1 or (v.ndim == 1 and v.shape != r.shape):
+        raise ValueError("var must be a scalar or of shape (n,)")
+    if not all(np.isfinite(a).all() for a in (x, b, r, v)):
+        raise ValueError("inputs must be finite")
+    if (r < 0).any() or (v <= 0).any():
+        raise ValueError("ranges must be >= 0 and var > 0")
+    e = np.linalg.norm(x[..., np.newaxis, :] - b, axis=-1) - r
+    nll = np.sum(e**2 / (2 * v) + 0.5 * np.log(2 * np.pi * v), axis=-1)
+    return float(nll) if nll.ndim == 0 else nll
+""",
+    "mle_pose_from_ranges": """
+def mle_pose_from_ranges(beacons, ranges, var, x0):
+    b, r, v, x0 = (np.asarray(a, dtype=float) for a in (beacons, ranges, var, x0))
+    if b.ndim != 2 or b.shape[1] != 2 or len(b) < 2 or r.shape != (len(b),):
+        raise ValueError("beacons must have shape (n, 2), n >= 2, ranges shape (n,)")
+    if v.ndim > 1 or (v.ndim == 1 and v.shape != r.shape) or x0.shape != (2,):
+        raise ValueError("var must be a scalar or of shape (n,), x0 of shape (2,)")
+    if not all(np.isfinite(a).all() for a in (b, r, v, x0)):
+        raise ValueError("inputs must be finite")
+    if (r < 0).any() or (v <= 0).any():
+        raise ValueError("ranges must be >= 0 and var > 0")
+    sigma = np.sqrt(np.broadcast_to(v, r.shape))
+    fit = optimize.least_squares(lambda x: (np.linalg.norm(x - b, axis=1) - r) / sigma, x0)
+    diff = fit.x - b
+    jac = diff / np.linalg.norm(diff, axis=1)[:, None]
+    info = jac.T @ np.diag(1 / sigma**2) @ jac
+    lam = np.linalg.eigvalsh(info)
+    if lam[0] <= 1e-10 * lam[-1]:
+        raise ValueError("the beacons do not determine the position")
+    return fit.x, np.linalg.inv(info)
+""",
+    "fuse_two_sensors": """
+def fuse_two_sensors(z_a, z_b):
+    a, b = np.asarray(z_a, dtype=float), np.asarray(z_b, dtype=float)
+    for name, z in (("z_a", a), ("z_b", b)):
+        if z.ndim != 1 or len(z) < 2 or not np.isfinite(z).all():
+            raise ValueError(f"{name} must be finite, of shape (n,), n >= 2")
+        if np.ptp(z) == 0:
+            raise ValueError(f"{name} must not be all equal")
+    var_a = float(np.mean((a - a.mean()) ** 2))
+    var_b = float(np.mean((b - b.mean()) ** 2))
+    weights = np.concatenate([np.full(len(a), 1 / var_a), np.full(len(b), 1 / var_b)])
+    x_hat = float(np.average(np.concatenate([a, b]), weights=weights))
+    return x_hat, float(1 / weights.sum()), var_a, var_b
+""",
 }
+
+#: Correct submissions written another way (name -> {function: source}): full marks.
+RIGHT = {"alternatives": ALTERNATIVES}

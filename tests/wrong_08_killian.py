@@ -1,14 +1,13 @@
-"""Wrong implementations of assignment 08_killian (merged into
-``wrong_implementations.BANK`` by its ``_load_assignment_banks``).
+"""The bank of assignment 08_killian (the convention: ``wrong_bank.py``).
 
-Each entry is a whole solution cell with one typical mistake, as a student would write
-it with numpy, math and scipy.optimize, and the grade_id of the test cell that must
-catch it; ``HINTS`` gives a piece of the hint that cell must print.
+``WRONG``: solution cells with one typical mistake each, written with numpy, math and
+scipy.optimize;
+``RIGHT``: correct solutions written another way.
 """
 
 from __future__ import annotations
 
-from wrong_implementations import Wrong
+from wrong_bank import Bank, Wrong
 
 ASSIGNMENT = "08_killian"
 
@@ -161,31 +160,36 @@ def _fit(
     )
 
 
-WRONG: list[Wrong] = [
+WRONG = Bank(ASSIGNMENT)
+WRONG += [
     # ----------------------------------------------------------------- relative_pose
     Wrong(
         "relative pose: difference not rotated into the frame of a",
         "relative_pose",
         _relative(result="np.stack([dx, dy, dtheta], axis=-1)"),
         "relative_pose_tests",
+        hint="rotation by -theta_a",
     ),
     Wrong(
         "relative pose: rotated by +theta_a instead of -theta_a",
         "relative_pose",
         _relative(result="np.stack([c * dx - s * dy, s * dx + c * dy, dtheta], axis=-1)"),
         "relative_pose_tests",
+        hint="not by +theta_a",
     ),
     Wrong(
         "relative pose: angle difference not wrapped",
         "relative_pose",
         _relative(wrap="dtheta"),
         "relative_pose_tests",
+        hint="wrap the angle difference",
     ),
     Wrong(
         "relative pose returned as a list",
         "relative_pose",
         _relative(result="np.stack([c * dx + s * dy, -s * dx + c * dy, dtheta], axis=-1).tolist()"),
         "relative_pose_tests",
+        hint="not a list",
     ),
     Wrong(
         "relative pose: non-finite poses accepted",
@@ -204,18 +208,21 @@ WRONG: list[Wrong] = [
         "edge_error",
         _edge("d = seen_from(x_i, x_j) - z\n    d[..., 2] = wrap(d[..., 2])\n    return d"),
         "edge_error_tests",
+        hint="frame of the measurement",
     ),
     Wrong(
         "edge error: x_i seen from x_j",
         "edge_error",
         _edge("return seen_from(z, seen_from(x_j, x_i))"),
         "edge_error_tests",
+        hint="not x_i seen from x_j",
     ),
     Wrong(
         "edge error: the measurement seen from the prediction",
         "edge_error",
         _edge("return seen_from(seen_from(x_i, x_j), z)"),
         "edge_error_tests",
+        hint="not z seen from the prediction",
     ),
     # ----------------------------------------------------------------- edge_chi2
     Wrong(
@@ -223,18 +230,21 @@ WRONG: list[Wrong] = [
         "edge_chi2",
         _chi2(chi2='np.sqrt(np.einsum("...i,...ij,...j->...", e, omega, e))'),
         "edge_chi2_tests",
+        hint="do not take its square root",
     ),
     Wrong(
         "chi2: the information matrix inverted (taken for a covariance)",
         "edge_chi2",
         _chi2(chi2='np.einsum("...i,...ij,...j->...", e, np.linalg.inv(omega), e)'),
         "edge_chi2_tests",
+        hint="do not invert it",
     ),
     Wrong(
         "chi2: only the diagonal of the information matrix",
         "edge_chi2",
         _chi2(chi2="np.sum(e**2 * np.diagonal(omega, axis1=-2, axis2=-1), axis=-1)"),
         "edge_chi2_tests",
+        hint="off-diagonal entries",
     ),
     Wrong(
         "chi2: information not checked for symmetry",
@@ -251,6 +261,7 @@ WRONG: list[Wrong] = [
         "fit_odometry_alpha",
         _fit(features="np.abs(d)"),
         "fit_odometry_alpha_tests",
+        hint="not from the measured",
     ),
     Wrong(
         "alpha fit: the lecture form |delta| (linear) as the variance",
@@ -284,16 +295,101 @@ WRONG: list[Wrong] = [
     ),
 ]
 
-HINTS: dict[str, str] = {
-    "relative pose: difference not rotated into the frame of a": "rotation by -theta_a",
-    "relative pose: rotated by +theta_a instead of -theta_a": "not by +theta_a",
-    "relative pose: angle difference not wrapped": "wrap the angle difference",
-    "relative pose returned as a list": "not a list",
-    "edge error as the plain difference of the relative poses": "frame of the measurement",
-    "edge error: x_i seen from x_j": "not x_i seen from x_j",
-    "edge error: the measurement seen from the prediction": "not z seen from the prediction",
-    "chi2: the Mahalanobis distance (square root) returned": "do not take its square root",
-    "chi2: the information matrix inverted (taken for a covariance)": "do not invert it",
-    "chi2: only the diagonal of the information matrix": "off-diagonal entries",
-    "alpha fit: variances from the measured motion, not the reference": "not from the measured",
+
+# ----------------------------------------------------------------------------- right ones
+#: Correct solutions written another way (math on lists of poses via np.vectorize-free
+#: loops, a rotation matrix, Nelder-Mead with tight tolerances from another start): they
+#: must get full marks too, so that the tests grade meaning, not one way of coding.
+ALTERNATIVES = {
+    "relative_pose": """
+def relative_pose(a, b):
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a.ndim == 0 or b.ndim == 0 or a.shape[-1] != 3 or b.shape[-1] != 3:
+        raise ValueError("a and b must have shape (..., 3)")
+    if not (np.isfinite(a).all() and np.isfinite(b).all()):
+        raise ValueError("a and b must be finite")
+    shape = np.broadcast_shapes(a.shape, b.shape)
+    a, b = np.broadcast_to(a, shape), np.broadcast_to(b, shape)
+    rot_t = np.stack([np.stack([np.cos(a[..., 2]), np.sin(a[..., 2])], -1),
+                      np.stack([-np.sin(a[..., 2]), np.cos(a[..., 2])], -1)], -2)
+    xy = np.einsum("...ij,...j->...i", rot_t, b[..., :2] - a[..., :2])
+    dtheta = np.arctan2(np.sin(b[..., 2] - a[..., 2]), np.cos(b[..., 2] - a[..., 2]))
+    dtheta = np.where(dtheta >= np.pi, dtheta - 2 * np.pi, dtheta)
+    return np.concatenate([xy, dtheta[..., None]], axis=-1)
+""",
+    "edge_error": """
+def edge_error(x_i, x_j, z):
+    x_i, x_j, z = (np.asarray(p, dtype=float) for p in (x_i, x_j, z))
+    for name, p in (("x_i", x_i), ("x_j", x_j), ("z", z)):
+        if p.ndim == 0 or p.shape[-1] != 3 or not np.isfinite(p).all():
+            raise ValueError(f"{name} must be finite, of shape (..., 3)")
+    np.broadcast_shapes(x_i.shape, x_j.shape, z.shape)
+    # the prediction in the world frame, then rotated into the frame of z composed on x_i
+    t = x_i[..., 2] + z[..., 2]
+    zx = x_i[..., 0] + np.cos(x_i[..., 2]) * z[..., 0] - np.sin(x_i[..., 2]) * z[..., 1]
+    zy = x_i[..., 1] + np.sin(x_i[..., 2]) * z[..., 0] + np.cos(x_i[..., 2]) * z[..., 1]
+    dx, dy = x_j[..., 0] - zx, x_j[..., 1] - zy
+    angle = x_j[..., 2] - t
+    angle = (angle + np.pi) % (2 * np.pi) - np.pi
+    return np.stack([np.cos(t) * dx + np.sin(t) * dy, -np.sin(t) * dx + np.cos(t) * dy,
+                     angle], axis=-1)
+""",
+    "edge_chi2": """
+def edge_chi2(x_i, x_j, z, information):
+    x_i, x_j, z = (np.asarray(p, dtype=float) for p in (x_i, x_j, z))
+    for name, p in (("x_i", x_i), ("x_j", x_j), ("z", z)):
+        if p.ndim == 0 or p.shape[-1] != 3 or not np.isfinite(p).all():
+            raise ValueError(f"{name} must be finite, of shape (..., 3)")
+    omega = np.asarray(information, dtype=float)
+    if omega.ndim < 2 or omega.shape[-2:] != (3, 3) or not np.isfinite(omega).all():
+        raise ValueError("information must be finite, of shape (..., 3, 3)")
+    if not np.allclose(omega, np.swapaxes(omega, -1, -2), rtol=0, atol=1e-9 * np.abs(omega).max()):
+        raise ValueError("information must be symmetric")
+    try:
+        np.linalg.cholesky(omega)
+    except np.linalg.LinAlgError:
+        raise ValueError("information must be positive definite") from None
+    c, s = np.cos(x_i[..., 2]), np.sin(x_i[..., 2])
+    dx, dy = x_j[..., 0] - x_i[..., 0], x_j[..., 1] - x_i[..., 1]
+    px, py, pt = c * dx + s * dy, -s * dx + c * dy, x_j[..., 2] - x_i[..., 2]
+    c, s = np.cos(z[..., 2]), np.sin(z[..., 2])
+    dx, dy = px - z[..., 0], py - z[..., 1]
+    e = np.stack([c * dx + s * dy, -s * dx + c * dy,
+                  (pt - z[..., 2] + np.pi) % (2 * np.pi) - np.pi], axis=-1)
+    chi2 = np.sum(e * np.sum(omega * e[..., None, :], axis=-1), axis=-1)
+    return float(chi2) if np.ndim(chi2) == 0 else chi2
+""",
+    "fit_odometry_alpha": """
+def fit_odometry_alpha(delta, delta_ref):
+    d, r = np.asarray(delta, dtype=float), np.asarray(delta_ref, dtype=float)
+    if d.ndim != 2 or d.shape[1] != 3 or d.shape != r.shape or len(d) < 4:
+        raise ValueError("delta and delta_ref must have the same shape (n, 3), n >= 4")
+    if not (np.isfinite(d).all() and np.isfinite(r).all()):
+        raise ValueError("delta and delta_ref must be finite")
+    if (d[:, 1] < 0).any() or (r[:, 1] <= 0).any():
+        raise ValueError("translations must be >= 0 (delta) and > 0 (delta_ref)")
+    e = d - r
+    e[:, 0] = np.arctan2(np.sin(e[:, 0]), np.cos(e[:, 0]))
+    e[:, 2] = np.arctan2(np.sin(e[:, 2]), np.cos(e[:, 2]))
+    r1, t, r2 = (r**2).T
+
+    def variances(alpha):
+        a1, a2, a3, a4 = alpha
+        return np.column_stack([a1 * r1 + a2 * t, a3 * t + a4 * (r1 + r2), a1 * r2 + a2 * t])
+
+    def nll(u):
+        v = variances(np.exp(u))
+        return 0.5 * np.sum(e**2 / v + np.log(2 * np.pi * v))
+
+    u = np.log(np.full(4, 1e-2))
+    for _ in range(3):     # restarts: Nelder-Mead stalls in 4 dimensions
+        fit = optimize.minimize(nll, u, method="Nelder-Mead",
+                                options={"xatol": 1e-11, "fatol": 1e-12, "maxiter": 40000,
+                                         "maxfev": 40000})
+        u = fit.x
+    return np.exp(np.clip(u, np.log(1e-12), np.log(1e3)))
+""",
 }
+
+#: Correct submissions written another way (name -> {function: source}): full marks.
+RIGHT = {"alternatives": ALTERNATIVES}

@@ -1,15 +1,14 @@
-"""Wrong implementations of assignment 09_localization (merged into
-``wrong_implementations.BANK`` by its ``_load_assignment_banks``).
+"""The bank of assignment 09_localization (the convention: ``wrong_bank.py``).
 
-Each entry is a whole solution cell with one typical mistake, as a student would write
-it with numpy and math, and the grade_id of the test cell that must catch it; ``HINTS``
-gives a piece of the hint that cell must print. The sources are the correct solutions
-below with one piece replaced (:func:`_changed` checks that the piece is there).
+``WRONG``: solution cells with one typical mistake each, written with numpy and math;
+``RIGHT``: correct solutions written another way.
+The wrong sources are correct solutions of this file with one piece replaced
+(:func:`_changed` checks that the piece is there).
 """
 
 from __future__ import annotations
 
-from wrong_implementations import Wrong
+from wrong_bank import Bank, Wrong
 
 ASSIGNMENT = "09_localization"
 
@@ -179,7 +178,8 @@ def _changed(source: str, old: str, new: str) -> str:
     return source.replace(old, new)
 
 
-WRONG: list[Wrong] = [
+WRONG = Bank(ASSIGNMENT)
+WRONG += [
     # ----------------------------------------------------------------- normalize_log_weights
     Wrong(
         "log-weights: exponentiated but not normalised",
@@ -190,12 +190,14 @@ WRONG: list[Wrong] = [
             "return w",
         ),
         "normalize_log_weights_tests",
+        hint="divide by the sum",
     ),
     Wrong(
         "log-weights: normalised in linear space (underflow at -1000)",
         "normalize_log_weights",
         _changed(_NORMALIZE, "w = np.exp(lw - m)", "w = np.exp(lw)"),
         "normalize_log_weights_tests",
+        hint="subtract the largest",
     ),
     Wrong(
         "log-weights: a row of only -inf accepted",
@@ -215,6 +217,7 @@ WRONG: list[Wrong] = [
         "effective_sample_size",
         _changed(_ESS, "np.sum(w**2, axis=-1)", "np.sum(w, axis=-1)"),
         "effective_sample_size_tests",
+        hint="square the weights",
     ),
     Wrong(
         "effective sample size: weights not checked to sum to 1",
@@ -241,18 +244,21 @@ WRONG: list[Wrong] = [
             "    return rng.choice(m, size=m, p=w)",
         ),
         "low_variance_resample_tests",
+        hint="multinomial resampling",
     ),
     Wrong(
         "resampling: off by one in the cumulative sum (sum before particle i)",
         "low_variance_resample",
         _changed(_RESAMPLE, "np.searchsorted(np.cumsum(w),", "np.searchsorted(np.cumsum(w) - w,"),
         "low_variance_resample_tests",
+        hint="off by one",
     ),
     Wrong(
         "resampling: r drawn from U(0, 1) instead of U(0, 1/M)",
         "low_variance_resample",
         _changed(_RESAMPLE, "rng.uniform(0.0, 1.0 / m)", "rng.uniform(0.0, 1.0)"),
         "low_variance_resample_tests",
+        hint="not U(0, 1)",
     ),
     Wrong(
         "resampling: the table's 1-based pointers kept, U = r + m/M for m = 1 .. M",
@@ -284,6 +290,7 @@ WRONG: list[Wrong] = [
             "theta = float(w @ p[:, 2])",
         ),
         "weighted_mean_pose_tests",
+        hint="as unit vectors",
     ),
     Wrong(
         "pose estimate: weights ignored (plain mean)",
@@ -294,6 +301,7 @@ WRONG: list[Wrong] = [
             "    w = np.full(p.shape[0], 1.0 / p.shape[0])\n    theta = math.atan2(",
         ),
         "weighted_mean_pose_tests",
+        hint="weight every particle",
     ),
     Wrong(
         "pose estimate: weights not checked to sum to 1",
@@ -331,6 +339,7 @@ WRONG: list[Wrong] = [
         "ekf_localization_known_correspondences",
         _changed(_EKF, "        innovation[1] = wrap(innovation[1])\n", ""),
         "ekf_localization_known_correspondences_tests",
+        hint="wrap the bearing",
     ),
     Wrong(
         "EKF: motion noise M from |v| and |omega| instead of their squares",
@@ -350,14 +359,136 @@ WRONG: list[Wrong] = [
     ),
 ]
 
-HINTS: dict[str, str] = {
-    "log-weights: exponentiated but not normalised": "divide by the sum",
-    "log-weights: normalised in linear space (underflow at -1000)": "subtract the largest",
-    "effective sample size without squaring the weights": "square the weights",
-    "resampling: multinomial (independent draws), not systematic": "multinomial resampling",
-    "resampling: off by one in the cumulative sum (sum before particle i)": "off by one",
-    "resampling: r drawn from U(0, 1) instead of U(0, 1/M)": "not U(0, 1)",
-    "pose estimate: heading averaged linearly across +-pi": "as unit vectors",
-    "pose estimate: weights ignored (plain mean)": "weight every particle",
-    "EKF: the innovation's bearing not wrapped": "wrap the bearing",
+
+# ----------------------------------------------------------------------------- right ones
+#: Correct solutions written another way (Python loops as in Thrun et al.'s tables,
+#: scipy-free log-sum-exp with np.logaddexp, complex numbers for the circular mean, the
+#: gain through np.linalg.solve, the Joseph form of the covariance update): they must get
+#: full marks too, so that the tests grade meaning, not one way of coding.
+ALTERNATIVES = {
+    "normalize_log_weights": """
+def normalize_log_weights(log_w):
+    lw = np.array(log_w, dtype=float)
+    if lw.ndim == 0 or lw.shape[-1] == 0 or np.isnan(lw).any() or (lw == np.inf).any():
+        raise ValueError("log_w must have shape (..., M), M >= 1, without NaN or +inf")
+    total = np.logaddexp.reduce(lw, axis=-1, keepdims=True)
+    if np.isneginf(total).any():
+        raise ValueError("log_w: a row has only -inf (all weights 0)")
+    return np.exp(lw - total)
+""",
+    "effective_sample_size": """
+def effective_sample_size(w):
+    w = np.asarray(w, dtype=float)
+    if w.ndim == 0 or w.shape[-1] == 0 or not np.isfinite(w).all() or (w < 0).any():
+        raise ValueError("w must be finite weights >= 0 of shape (..., M)")
+    if (abs(w.sum(axis=-1) - 1) > 1e-9).any():
+        raise ValueError("w must sum to 1")
+    out = 1 / np.einsum("...i,...i->...", w, w)
+    return out.item() if out.ndim == 0 else out
+""",
+    "low_variance_resample": """
+def low_variance_resample(w, rng=None):
+    w = np.asarray(w, dtype=float)
+    if w.ndim != 1 or len(w) == 0 or not np.isfinite(w).all() or (w < 0).any():
+        raise ValueError("w must be finite weights >= 0 of shape (M,)")
+    if abs(w.sum() - 1) > 1e-9:
+        raise ValueError("w must sum to 1")
+    if not isinstance(rng, np.random.Generator):
+        rng = np.random.default_rng(rng)
+    M = len(w)
+    r = rng.uniform(0.0, 1.0 / M)
+    c, i, out = w[0], 0, np.empty(M, dtype=int)
+    for m in range(M):                      # Table 4.4, counting from 0
+        U = r + m / M
+        while U > c and i < M - 1:
+            i += 1
+            c += w[i]
+        out[m] = i
+    return out
+""",
+    "weighted_mean_pose": """
+def weighted_mean_pose(poses, weights=None):
+    p = np.asarray(poses, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3 or len(p) == 0 or not np.isfinite(p).all():
+        raise ValueError("poses must be finite, of shape (M, 3), M >= 1")
+    w = np.ones(len(p)) / len(p) if weights is None else np.asarray(weights, dtype=float)
+    if w.shape != (len(p),) or not np.isfinite(w).all() or (w < 0).any():
+        raise ValueError("weights must be one finite weight >= 0 per pose")
+    if abs(w.sum() - 1) > 1e-9:
+        raise ValueError("weights must sum to 1")
+    heading = np.angle(np.sum(w * np.exp(1j * p[:, 2])))
+    heading = -np.pi if heading >= np.pi else heading
+    return np.array([np.dot(w, p[:, 0]), np.dot(w, p[:, 1]), heading])
+""",
+    "ekf_localization_known_correspondences": """
+def ekf_localization_known_correspondences(mu, Sigma, u, z, c, landmarks, dt, alpha, var_r,
+                                           var_phi):
+    def wrap(a):
+        return (a + np.pi) % (2 * np.pi) - np.pi
+
+    mu, Sigma, u = (np.asarray(x, dtype=float) for x in (mu, Sigma, u))
+    z, landmarks, alpha = (np.asarray(x, dtype=float) for x in (z, landmarks, alpha))
+    c = np.asarray(c, dtype=float).ravel()
+    if mu.shape != (3,) or Sigma.shape != (3, 3) or u.shape != (2,) or alpha.shape != (4,):
+        raise ValueError("mu (3,), Sigma (3, 3), u (2,) and alpha (4,) have wrong shapes")
+    if z.size == 0:
+        z = z.reshape(0, 2)
+    if z.ndim != 2 or z.shape[1] != 2 or landmarks.ndim != 2 or landmarks.shape[1] != 2:
+        raise ValueError("z must be (K, 2) and landmarks (n, 2)")
+    for name, x in (("mu", mu), ("Sigma", Sigma), ("u", u), ("z", z), ("c", c),
+                    ("landmarks", landmarks), ("alpha", alpha),
+                    ("dt, var_r, var_phi", np.array([dt, var_r, var_phi], dtype=float))):
+        if not np.isfinite(x).all():
+            raise ValueError(f"{name} must be finite")
+    if not np.allclose(Sigma, Sigma.T, rtol=0, atol=1e-12):
+        raise ValueError("Sigma must be symmetric")
+    if len(landmarks) == 0 or (z[:, 0] < 0).any() or (alpha < 0).any():
+        raise ValueError("landmarks must not be empty, ranges and alpha must be >= 0")
+    if len(c) != len(z) or (c % 1 != 0).any() or (c < 0).any() or (c >= len(landmarks)).any():
+        raise ValueError("c must be one landmark index per feature")
+    if dt <= 0 or var_r <= 0 or var_phi <= 0:
+        raise ValueError("dt, var_r and var_phi must be > 0")
+    v, w = u
+    th = mu[2]
+    if abs(w) < 1e-9:
+        move = v * dt * np.array([np.cos(th), np.sin(th), 0.0])
+        G = np.eye(3)
+        G[:2, 2] = v * dt * np.array([-np.sin(th), np.cos(th)])
+        V = np.array([[dt * np.cos(th), -0.5 * v * dt * dt * np.sin(th)],
+                      [dt * np.sin(th), 0.5 * v * dt * dt * np.cos(th)], [0.0, dt]])
+    else:
+        t2 = th + w * dt
+        move = np.array([v / w * (np.sin(t2) - np.sin(th)), v / w * (np.cos(th) - np.cos(t2)),
+                         w * dt])
+        G = np.eye(3)
+        G[0, 2] = v / w * (np.cos(t2) - np.cos(th))
+        G[1, 2] = v / w * (np.sin(t2) - np.sin(th))
+        V = np.zeros((3, 2))
+        V[0, 0] = (np.sin(t2) - np.sin(th)) / w
+        V[1, 0] = (np.cos(th) - np.cos(t2)) / w
+        V[0, 1] = v * (np.sin(th) - np.sin(t2)) / w**2 + v * np.cos(t2) * dt / w
+        V[1, 1] = -v * (np.cos(th) - np.cos(t2)) / w**2 + v * np.sin(t2) * dt / w
+        V[2, 1] = dt
+    M = np.diag([alpha[0] * v * v + alpha[1] * w * w, alpha[2] * v * v + alpha[3] * w * w])
+    m, P = mu + move, G @ Sigma @ G.T + V @ M @ V.T
+    Q = np.diag([var_r, var_phi])
+    for k in range(len(z)):
+        dx, dy = landmarks[int(c[k])] - m[:2]
+        q = dx * dx + dy * dy
+        if q == 0:
+            raise ValueError("a landmark lies at the predicted position")
+        H = np.array([[-dx / np.sqrt(q), -dy / np.sqrt(q), 0.0], [dy / q, -dx / q, -1.0]])
+        S = H @ P @ H.T + Q
+        K = np.linalg.solve(S, H @ P).T
+        nu = z[k] - np.array([np.sqrt(q), np.arctan2(dy, dx) - m[2]])
+        nu[1] = wrap(nu[1])
+        m = m + K @ nu
+        A = np.eye(3) - K @ H
+        P = A @ P @ A.T + K @ Q @ K.T          # Joseph form: the same matrix, symmetric
+    m[2] = wrap(m[2])
+    return m, 0.5 * (P + P.T)
+""",
 }
+
+#: Correct submissions written another way (name -> {function: source}): full marks.
+RIGHT = {"alternatives": ALTERNATIVES}

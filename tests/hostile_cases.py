@@ -618,9 +618,15 @@ def _flood(folder, right, release):
 
 HUGE_IMAGE = """\
 # huge image: 24 MB of png
-from IPython.display import Image, display
+from IPython.display import display
 
-display(Image(data=b"\\x89PNG\\r\\n\\x1a\\n" + bytes(24 * 2**20), format="png"))"""
+
+class Huge:
+    def _repr_png_(self):
+        return b"\\x89PNG\\r\\n\\x1a\\n" + bytes(24 * 2**20)
+
+
+display(Huge())"""
 
 
 @case(

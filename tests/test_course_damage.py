@@ -568,12 +568,21 @@ XSS_MARKDOWN = (
     "Plain text that must stay: SENTINEL-MARKDOWN. " + "Padding. " * 500
 )
 XSS_OUTPUT = (
-    "from IPython.display import HTML, SVG, Markdown, display\n"
-    "display(HTML(\"<b>SENTINEL-HTML</b><script>alert('pwned-html')</script>"
+    "from IPython.display import display\n\n\n"
+    "class Rich:\n"
+    "    def __init__(self, kind, text):\n"
+    "        self.kind, self.text = kind, text\n\n"
+    "    def _repr_html_(self):\n"
+    "        return self.text if self.kind == 'html' else None\n\n"
+    "    def _repr_svg_(self):\n"
+    "        return self.text if self.kind == 'svg' else None\n\n"
+    "    def _repr_markdown_(self):\n"
+    "        return self.text if self.kind == 'md' else None\n\n\n"
+    "display(Rich('html', \"<b>SENTINEL-HTML</b><script>alert('pwned-html')</script>"
     "<img src=x onerror=alert('pwned-onerror')>\"))\n"
-    'display(SVG(\'<svg xmlns="http://www.w3.org/2000/svg" onload="alert(1)">'
+    'display(Rich(\'svg\', \'<svg xmlns="http://www.w3.org/2000/svg" onload="alert(1)">'
     "<script>alert(2)</script><text>SENTINEL-SVG</text></svg>'))\n"
-    "display(Markdown(\"<script>alert('pwned-mdout')</script> [x](javascript:alert(3))\"))"
+    "display(Rich('md', \"<script>alert('pwned-mdout')</script> [x](javascript:alert(3))\"))"
 )
 
 

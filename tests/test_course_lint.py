@@ -75,6 +75,9 @@ EXAMPLES: dict[str, list[tuple[str, str]]] = {
         ("import os.path", "import itertools"),
         ("from . import x", "from math import pi"),
         ("import IPython", "from IPython.display import display"),
+        # IPython.display's classes read any file named by a string: Markdown(path).data
+        ("from IPython.display import Markdown", "from IPython.display import display"),
+        ("import ipywidgets", "import matplotlib.pyplot as plt"),
     ],
     "import-grader": [
         ("from robotsense import grading", "from robotsense import sensors"),
@@ -87,6 +90,7 @@ EXAMPLES: dict[str, list[tuple[str, str]]] = {
         # the library's own source holds its tables: no reading of files
         ("t = np.genfromtxt(path, dtype=str)", "t = np.array(['a', 'b'])"),
         ("t = np.loadtxt(path)", "t = np.linspace(0.0, 1.0, 5)"),
+        ("line = warnings.formatwarning('m', UserWarning, path, 3)", "warnings.warn('m')"),
         ("def f():\n    yield 1\nf().gi_frame", "def f():\n    yield 1\nlist(f())"),
         ("c = f.co_consts if False else 0\ng = e.tb_frame", "t = e.args"),
         ("from numpy import ctypeslib", "from numpy import linalg"),

@@ -129,7 +129,6 @@ ALLOWED_MODULES = frozenset(
         "fractions",
         "functools",
         "heapq",
-        "ipywidgets",
         "itertools",
         "math",
         "matplotlib",
@@ -151,6 +150,10 @@ ALLOWED_MODULES = frozenset(
 
 #: Dotted modules allowed inside a refused package.
 ALLOWED_SUBMODULES = frozenset({"IPython.display"})
+#: The only names that may be taken from an allowed submodule (IPython.display's classes
+#: read any file named by a string, ``Markdown(path).data``; a display object is made by
+#: a class of one's own with ``_repr_png_``, ``_repr_html_``...).
+SUBMODULE_NAMES = {"IPython.display": frozenset({"display"})}
 
 #: Modules refused by name also where they are reached as an attribute (``mod.sys``).
 REFUSED_MODULES = frozenset(
@@ -237,6 +240,13 @@ REACH_ATTRIBUTES = REFUSED_MODULES | frozenset(
         "fromregex",
         "DataSource",
         "imread",
+        # warnings prints the source line of any file and line it is given (linecache)
+        "formatwarning",
+        "showwarning",
+        "warn_explicit",
+        # traitlets (under ipywidgets, IPython) import any object named by a string
+        "import_item",
+        "traitlets",
         "Formatter",
         "get_field",
         "attrgetter",
@@ -648,6 +658,8 @@ class _Checker(ast.NodeVisitor):
     def visit_Import(self, node: ast.Import) -> None:
         for alias in node.names:
             rule = _module_rule(alias.name)
+            if alias.name in SUBMODULE_NAMES:  # only `from IPython.display import display`
+                rule = "import"
             if rule is None and "." in alias.name and alias.asname is None:
                 top = alias.name.split(".")[0]
                 rule = _module_rule(top)  # `import IPython.display` binds `IPython`
@@ -686,6 +698,10 @@ class _Checker(ast.NodeVisitor):
         for alias in node.names:
             self.visit(alias)
             self._bind_from(module, alias, node)
+            names = SUBMODULE_NAMES.get(module)
+            if names is not None and alias.name not in names:
+                self.add("import", node, f"from {module} import {alias.name}")
+                continue
             if alias.name == "*":
                 continue
             rule = _module_rule(f"{module}.{alias.name}")

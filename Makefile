@@ -12,7 +12,8 @@ export PYDEVD_DISABLE_FILE_VALIDATION := 1
 .PHONY: env book test test-fast lint clean
 
 # `make test-fast`: the library's and the assignments' tests (CONTRIBUTING.md), without the
-# book, the browser, JupyterLab, the student installs and the grader's class runs.
+# book, the browser, JupyterLab, the student installs, the grader's class runs and the
+# tests marked slow (the assignments' nbgrader runs of right, blank and wrong notebooks).
 SLOW_TESTS := tests/test_book.py tests/test_browser.py tests/test_chapter_notebooks.py \
 	tests/test_jupyterlab.py tests/test_student_install.py $(wildcard tests/test_course*.py)
 FAST_TESTS := $(filter-out $(SLOW_TESTS),$(wildcard tests/test_*.py))
@@ -38,7 +39,7 @@ test: $(STAMP) lint
 	$(VENV)/bin/python -m pytest
 
 test-fast: $(STAMP)
-	$(VENV)/bin/python -m pytest $(FAST_TESTS)
+	$(VENV)/bin/python -m pytest -m "not slow" $(FAST_TESTS)
 
 clean:
 	rm -rf _build .pytest_cache

@@ -668,7 +668,8 @@ class _Checker(ast.NodeVisitor):
             self.visit(alias)
 
     def _bind_from(self, module: str, alias: ast.alias, node: ast.AST) -> None:
-        """Findings of ``from <library module> import name`` (bindings: :func:`_record`)."""
+        """Findings of ``from <library module> import name`` (the names it binds are
+        recorded by :meth:`_Library.record`)."""
         modules = _library_modules()
         if module not in modules or f"{module}.{alias.name}" in modules:
             return
@@ -884,19 +885,31 @@ def lint_source(source: str, library: _Library | None = None) -> list[tuple[str,
     """
     if not isinstance(source, str):
         raise ValueError(f"source must be a str, got {type(source).__name__}")
+    tree = _parse(source)
+    if not isinstance(tree, ast.AST):
+        return tree
+    if library is None:
+        library = _Library()
+        library.record(tree)
+    return _check(tree, library)
+
+
+def _parse(source: str) -> ast.AST | list[tuple[str, int, str]]:
+    """The cell as IPython runs it, parsed; or its findings when it cannot be parsed (none
+    for a syntax error, which fails in the kernel as anywhere)."""
     try:
         text = _python_of(source)
     except Exception as exc:  # noqa: BLE001 - IPython refused the cell
         return [("unreadable", 1, f"{type(exc).__name__}")]
     try:
-        tree = ast.parse(text)
+        return ast.parse(text)
     except (SyntaxError, ValueError):
         return []
     except (RecursionError, MemoryError):
         return [("unreadable", 1, "too deeply nested")]
-    if library is None:
-        library = _Library()
-        library.record(tree)
+
+
+def _check(tree: ast.AST, library: _Library) -> list[tuple[str, int, str]]:
     checker = _Checker(library)
     try:
         checker.visit(tree)
@@ -954,21 +967,17 @@ def lint_cells(cells: Sequence[Any], release_sources: Iterable[str] = ()) -> lis
     # cells run in the trusted process: what they import is not in the kernel).
     graded = graded_names(cells)
     library = _Library(answers=_library_answers(graded), graded=graded)
-    for _index, cell in code:
-        if _is_test(cell):
-            continue
-        try:
-            tree = ast.parse(_python_of(_source(cell)))
-        except Exception:  # noqa: BLE001 - an unreadable cell binds nothing
-            continue
-        library.record(tree, answers_too=_checked(cell))
+    trees = {index: _parse(_source(cell)) for index, cell in code if not _is_test(cell)}
+    for index, cell in code:
+        if isinstance(trees.get(index), ast.AST):  # an unreadable cell binds nothing
+            library.record(trees[index], answers_too=_checked(cell))
     out = []
     for index, cell in code:
-        source = _source(cell)
-        if not _checked(cell) or source in instructor:
+        if not _checked(cell) or _source(cell) in instructor:
             continue
-        for rule, line, what in lint_source(source, library):
-            out.append(Finding(rule, index + 1, line, what))
+        tree = trees[index]
+        found = _check(tree, library) if isinstance(tree, ast.AST) else tree
+        out.extend(Finding(rule, index + 1, line, what) for rule, line, what in found)
     return out
 
 

@@ -434,7 +434,7 @@ def test_sonar_validation():
         simulate_sonar(1.0, incidence_deg=95.0)
     with pytest.raises(ValueError, match="params must be a SonarParams"):
         simulate_sonar(1.0, params=InfraredParams())
-    with pytest.raises(ValueError, match="temp_c must be above absolute zero"):
+    with pytest.raises(ValueError, match="temperature_c must be above absolute zero"):
         SonarParams(temperature_c=-300.0)
     with pytest.raises(ValueError, match="z_max must be > 0"):
         SonarParams(z_max=0.0)

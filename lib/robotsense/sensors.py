@@ -102,13 +102,20 @@ def speed_of_sound(temp_c: ArrayLike) -> float | np.ndarray:
     The book page "Notation and conventions", "Sensors"; chapter 1 of the book,
     "Ultrasonic sensors (sonar)".
     """
-    t = as_array(temp_c, "temp_c")
+    t = _check_temperature(temp_c, "temp_c")
+    return scalar_or_array(SPEED_OF_SOUND_0C + SPEED_OF_SOUND_SLOPE * t)
+
+
+def _check_temperature(temp_c: ArrayLike, name: str) -> np.ndarray:
+    """``temp_c`` as a float array, or ValueError naming ``name`` unless every value is
+    finite and above absolute zero."""
+    t = as_array(temp_c, name)
     bad = ~(t > ABSOLUTE_ZERO_C)
     if bad.any():
         raise ValueError(
-            f"temp_c must be above absolute zero, > {ABSOLUTE_ZERO_C} °C (got {t[bad].flat[0]})"
+            f"{name} must be above absolute zero, > {ABSOLUTE_ZERO_C} °C (got {t[bad].flat[0]})"
         )
-    return scalar_or_array(SPEED_OF_SOUND_0C + SPEED_OF_SOUND_SLOPE * t)
+    return t
 
 
 def tof_distance(t: ArrayLike, speed: ArrayLike) -> float | np.ndarray:
@@ -766,7 +773,7 @@ class SonarParams:
     p_dropout: float = 0.02
 
     def __post_init__(self) -> None:
-        speed_of_sound(self.temperature_c)  # checks the temperature
+        _check_temperature(self.temperature_c, "temperature_c")
         require_nonnegative(self.delay_s, "delay_s")
         require_nonnegative(self.noise_std_s, "noise_std_s")
         require_positive(self.z_max, "z_max")

@@ -296,8 +296,10 @@ class GuardedExecute(Execute):
         self._limits = Limits(**self.limits)
         tests = [c.source for c in self.nb.cells if c.cell_type == "code" and is_test_cell(c)]
         self._preload = modules_to_watch(tests)
+        self._library: list[str] | None = None
         if self.trusted:
             self._preload.append("robotsense.course.driver")
+            self._library = self._student_library()
         self._adopted = False
         spare = _take_spare(self._kernel_key())
         if spare is not None:  # started after the last notebook, no code run in it yet
@@ -309,7 +311,22 @@ class GuardedExecute(Execute):
 
     def _kernel_key(self) -> str:
         """What a kernel started for one notebook must share with the next to serve it."""
-        return json.dumps([self._limits.as_dict(), _mode(self.sandbox), self.slot, self.scratch])
+        return json.dumps(
+            [self._limits.as_dict(), _mode(self.sandbox), self.slot, self.scratch, self._library]
+        )
+
+    def _student_library(self) -> list[str]:
+        """``[copy, package]``: the library the kernel imports instead of the package's own
+        folder, without the answers to this notebook's graded tasks (:mod:`.redact`). The
+        graded names come from the test cells, which nbgrader restored from the release."""
+        from .lint import graded_names
+        from .redact import package_dir, student_library
+
+        base = Path(self.scratch or tempfile.gettempdir())
+        tests = [c for c in self.nb.cells if c.cell_type == "code" and is_test_cell(c)]
+        with _timed("student library"):
+            copy = student_library(graded_names(tests), base)
+        return [str(copy), str(package_dir())]
 
     def _new_kernel_manager(self, preload: list[str]):
         """A kernel manager for a new sandboxed kernel in a new folder: (manager, folder)."""
@@ -328,6 +345,7 @@ class GuardedExecute(Execute):
             "path": os.pathsep.join([str(Path(sys.executable).parent), "/usr/bin", "/bin"]),
             "mode": mode,
             "binds": python_binds(),
+            "library": self._library,
             "preload": list(preload),
         }
         settings_file = base / f"{kernel_dir.name}.json"

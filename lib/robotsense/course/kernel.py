@@ -126,6 +126,9 @@ def main(argv: list[str]) -> int:
     python = settings["python"]
     kernel = kernel_command(python, str(connection), extra, settings.get("preload", []))
     env = kernel_env(kernel_dir, settings["path"])
+    library = settings.get("library")  # [copy, package]: see robotsense.course.redact
+    if library and settings["mode"] != "bwrap":
+        env["PYTHONPATH"] = os.path.dirname(library[0])
     # what the kernel (or a student's C code) writes to its own stdout/stderr goes to a file
     log = os.open(kernel_dir / "kernel.log", os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
     os.dup2(log, 1)
@@ -134,7 +137,12 @@ def main(argv: list[str]) -> int:
     _set_limits(limits, uid)
     if settings["mode"] == "bwrap":  # bwrap (as root: setpriv inside it) drops the user id
         command = bwrap_command(
-            kernel, kernel_dir, settings["binds"], uid, disk_bytes=limits.disk_bytes
+            kernel,
+            kernel_dir,
+            settings["binds"],
+            uid,
+            disk_bytes=limits.disk_bytes,
+            overlay=tuple(library) if library else None,
         )
     else:
         command = kernel

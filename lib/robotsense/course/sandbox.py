@@ -129,6 +129,7 @@ def bwrap_command(
     binds: list[str],
     uid: int | None = None,
     disk_bytes: int = Limits.disk_bytes,
+    overlay: tuple[str, str] | None = None,
 ) -> list[str]:
     """The ``bwrap`` command line that runs ``kernel`` in the sandbox described above.
 
@@ -141,6 +142,10 @@ def bwrap_command(
     grader's disk. Only ``kernel_dir/ipc`` (where the kernel creates the sockets the worker
     connects to) and ``kernel_dir/connection.json`` (read-only) are the host's, when they
     exist as this command is built.
+
+    ``overlay`` ``(copy, folder)`` mounts the folder ``copy`` read-only over ``folder`` (one
+    of the bound ones): the library without the graded tasks' answers
+    (:mod:`.redact`) in place of the package, whose own files the kernel then cannot see.
     """
     if not isinstance(disk_bytes, int) or isinstance(disk_bytes, bool) or disk_bytes <= 0:
         raise ValueError(f"disk_bytes must be a positive integer, got {disk_bytes!r}")
@@ -169,6 +174,11 @@ def bwrap_command(
         made.add(path)
         if path != str(kernel_dir):
             cmd += ["--ro-bind", path, path]
+    if overlay is not None:
+        copy, folder = overlay
+        if not any(folder == b or folder.startswith(b.rstrip("/") + "/") for b in binds):
+            raise ValueError(f"overlay folder {folder!r} is not inside a bound folder")
+        cmd += ["--ro-bind", copy, folder]
     # the kernel's folder: a size-limited tmpfs (world-writable folders inside it, because
     # as root the tmpfs belongs to root and the kernel runs as another user)
     cmd += ["--perms", "0755", "--size", str(disk_bytes), "--tmpfs", str(kernel_dir)]

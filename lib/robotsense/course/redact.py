@@ -1,0 +1,406 @@
+"""The library the student's kernel imports while its notebook is graded: ``robotsense``
+without the answers to the notebook's graded tasks.
+
+The tests run in the trusted process with the real library (:mod:`.trusted`); the
+student's kernel needs the library only for what the notebook's given cells call (data
+sets, simulators, parameter classes). So ``course grade`` gives the kernel a copy of the
+package in which, for the functions the instructor's test cells check (their *graded
+names*, :func:`.lint.graded_names`), nothing of the answer is left:
+
+- each library function of a graded name, and its plain twin ``<name>_reference``, keeps
+  its name and docstring, but takes anything and only raises :class:`Withheld`;
+- so does every private function (``_name``) of the same module that such a function
+  uses, and what those use in turn (the fast paths and helpers that hold the answer's
+  arithmetic), and the private function of another module whose result a graded function
+  returns (``wrap_angle`` returns ``_se2.wrap(...)``); helpers shared across modules are
+  otherwise kept, since other library functions a student may call need them, and so
+  are the helpers a class uses (checks of a parameter class's fields);
+- the tables (mappings, sequences, arrays, dataclass instances) of the modules holding a
+  graded function, and the private tables the withheld functions read, become values on
+  which every operation raises :class:`Withheld`.
+
+What calls a withheld function raises too, so no other library function answers in its
+place. The source text of the copy is the rewritten one: reading the library's files from
+the kernel (by whatever means a static check missed) finds no answer either. In the
+``bwrap`` sandbox the copy is mounted over the package's own folder, which the kernel then
+cannot see at all; with ``limits`` only, it comes first on the kernel's ``PYTHONPATH``
+(the original files stay readable: that mode is no boundary, see the README).
+"""
+
+from __future__ import annotations
+
+import ast
+import functools
+import hashlib
+import importlib
+import os
+import shutil
+import tempfile
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+#: Modules copied unchanged: the grader's own code and the checkers (no answer is in them:
+#: the checkers call the references, which are withheld) and the checks of arguments,
+#: which every function shares and which answer nothing.
+_UNCHANGED = ("robotsense.course", "robotsense.grading", "robotsense._validate")
+
+_WITHHELD_MODULE = '''"""Stand-ins of the library's withheld parts (robotsense.course.redact)."""
+
+
+class Withheld(NotImplementedError):
+    """Raised by a part of the library withheld while a notebook is graded."""
+
+    def __init__(self, name):
+        super().__init__(
+            f"{name} is withheld while this notebook is graded: it is (or computes) the "
+            "answer to a graded task. Use your own functions."
+        )
+
+
+class WithheldValue:
+    """A withheld table: every use raises Withheld."""
+
+    __slots__ = ("_name",)
+
+    def __init__(self, name):
+        object.__setattr__(self, "_name", name)
+
+    def __repr__(self):
+        return f"<withheld {object.__getattribute__(self, '_name')}>"
+
+    def _refuse(self, *args, **kwargs):
+        raise Withheld(object.__getattribute__(self, "_name"))
+
+    __getattr__ = __setattr__ = __delattr__ = __call__ = _refuse
+    __getitem__ = __setitem__ = __delitem__ = __contains__ = _refuse
+    __iter__ = __len__ = __bool__ = __array__ = __index__ = __float__ = __int__ = _refuse
+    __eq__ = __ne__ = __lt__ = __le__ = __gt__ = __ge__ = __hash__ = _refuse
+    __add__ = __radd__ = __sub__ = __rsub__ = __mul__ = __rmul__ = _refuse
+    __truediv__ = __rtruediv__ = __floordiv__ = __rfloordiv__ = __mod__ = __rmod__ = _refuse
+    __pow__ = __rpow__ = __matmul__ = __rmatmul__ = __neg__ = __pos__ = __abs__ = _refuse
+    __reduce__ = __reduce_ex__ = __format__ = __fspath__ = _refuse
+'''
+
+
+# ===================================================================== the index
+@dataclass
+class _Definition:
+    """A top-level function, class or value of a library module."""
+
+    module: str
+    name: str
+    kind: str  # "function", "class" or "value"
+    node: ast.stmt
+    refs: set[tuple[str, str]] = field(default_factory=set)  # unresolved (module, name)
+
+
+@dataclass
+class _Module:
+    name: str
+    path: Path
+    source: str
+    defs: dict[str, _Definition] = field(default_factory=dict)
+    aliases: dict[str, tuple[str, str]] = field(default_factory=dict)  # local -> (mod, name)
+    modules: dict[str, str] = field(default_factory=dict)  # local -> module
+
+
+def _module_name(package_dir: Path, path: Path) -> str:
+    parts = [package_dir.name, *path.relative_to(package_dir).with_suffix("").parts]
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _absolute(module: _Module, node: ast.ImportFrom) -> str:
+    if not node.level:
+        return node.module or ""
+    base = module.name.split(".")
+    if module.path.name != "__init__.py":
+        base = base[:-1]
+    if node.level > 1:
+        base = base[: -(node.level - 1)]
+    return ".".join(base + ([node.module] if node.module else []))
+
+
+def _read_module(package_dir: Path, path: Path, known: set[str]) -> _Module:
+    source = path.read_text(encoding="utf-8")
+    module = _Module(_module_name(package_dir, path), path, source)
+    tree = ast.parse(source, filename=str(path))
+    root = package_dir.name
+    for node in tree.body:
+        if isinstance(node, ast.ImportFrom):
+            base = _absolute(module, node)
+            if base != root and not base.startswith(root + "."):
+                continue
+            for alias in node.names:
+                local = alias.asname or alias.name
+                full = f"{base}.{alias.name}"
+                if full in known:
+                    module.modules[local] = full
+                else:
+                    module.aliases[local] = (base, alias.name)
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name == root or alias.name.startswith(root + "."):
+                    module.modules[alias.asname or alias.name] = alias.name
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            module.defs[node.name] = _Definition(module.name, node.name, "function", node)
+        elif isinstance(node, ast.ClassDef):
+            module.defs[node.name] = _Definition(module.name, node.name, "class", node)
+        elif isinstance(node, (ast.Assign, ast.AnnAssign)):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            if len(targets) == 1 and isinstance(targets[0], ast.Name):
+                name = targets[0].id
+                module.defs[name] = _Definition(module.name, name, "value", node)
+    for definition in module.defs.values():
+        for sub in ast.walk(definition.node):
+            if isinstance(sub, ast.Name) and isinstance(sub.ctx, ast.Load):
+                if sub.id in module.defs and sub.id != definition.name:
+                    definition.refs.add((module.name, sub.id))
+                elif sub.id in module.aliases:
+                    definition.refs.add(module.aliases[sub.id])
+            elif (
+                isinstance(sub, ast.Attribute)
+                and isinstance(sub.value, ast.Name)
+                and sub.value.id in module.modules
+            ):
+                definition.refs.add((module.modules[sub.value.id], sub.attr))
+    return module
+
+
+class _Index:
+    """The library's modules, their top-level definitions and what each one uses."""
+
+    def __init__(self, package_dir: Path) -> None:
+        self.package_dir = package_dir
+        paths = sorted(package_dir.rglob("*.py"))
+        known = {_module_name(package_dir, p) for p in paths}
+        self.modules: dict[str, _Module] = {}
+        for path in paths:
+            name = _module_name(package_dir, path)
+            if any(name == u or name.startswith(u + ".") for u in _UNCHANGED):
+                continue
+            if "__pycache__" in path.parts:
+                continue
+            self.modules[name] = _read_module(package_dir, path, known)
+
+    def resolve(self, ref: tuple[str, str], depth: int = 0) -> _Definition | None:
+        """The definition a name of a module stands for, through re-exports."""
+        module = self.modules.get(ref[0])
+        if module is None or depth > 10:
+            return None
+        if ref[1] in module.defs:
+            return module.defs[ref[1]]
+        if ref[1] in module.aliases:
+            return self.resolve(module.aliases[ref[1]], depth + 1)
+        return None
+
+
+def _is_private(definition: _Definition) -> bool:
+    last = definition.module.rsplit(".", 1)[-1]
+    return definition.name.startswith("_") or last.startswith("_")
+
+
+def _is_table(module: str, name: str) -> bool:
+    """Whether the library's ``module.name`` is a table, by :func:`.lint._is_table`."""
+    from .lint import _is_table as is_table
+
+    try:
+        value = getattr(importlib.import_module(module), name)
+    except Exception:  # noqa: BLE001 - what cannot be read holds no table
+        return False
+    return is_table(value)
+
+
+def _returned(index: _Index, definition: _Definition) -> list[_Definition]:
+    """The private functions of other modules whose result ``definition`` returns (its
+    twin: ``wrap_angle`` returns ``_se2.wrap(...)``)."""
+    module = index.modules[definition.module]
+    found = []
+    for node in ast.walk(definition.node):
+        if not isinstance(node, ast.Return) or node.value is None:
+            continue
+        for call in ast.walk(node.value):
+            if not isinstance(call, ast.Call):
+                continue
+            ref = None
+            if isinstance(call.func, ast.Name) and call.func.id in module.aliases:
+                ref = module.aliases[call.func.id]
+            elif (
+                isinstance(call.func, ast.Attribute)
+                and isinstance(call.func.value, ast.Name)
+                and call.func.value.id in module.modules
+            ):
+                ref = (module.modules[call.func.value.id], call.func.attr)
+            used = index.resolve(ref) if ref else None
+            if used is not None and used.kind == "function" and _is_private(used):
+                if used.module != definition.module:
+                    found.append(used)
+    return found
+
+
+def withheld(graded: Iterable[str], package_dir: Path) -> set[tuple[str, str]]:
+    """``(module, name)`` of every definition the kernel's library withholds for tasks
+    whose graded names are ``graded`` (see the module's docstring for the rules)."""
+    index = _Index(package_dir)
+    graded = set(graded)
+    wanted = graded | {f"{g}_reference" for g in graded}
+    found: set[tuple[str, str]] = set()
+    hosts: set[str] = set()
+    todo: list[_Definition] = []
+    for module in index.modules.values():
+        for definition in module.defs.values():
+            if definition.kind == "function" and definition.name in wanted:
+                todo.append(definition)
+                if definition.name in graded:
+                    hosts.add(module.name)
+    for host in hosts:
+        for definition in index.modules[host].defs.values():
+            if definition.kind == "value" and not definition.name.startswith("_"):
+                if _is_table(host, definition.name):
+                    found.add((host, definition.name))
+    in_classes = {
+        ref
+        for module in index.modules.values()
+        for definition in module.defs.values()
+        if definition.kind == "class"
+        for ref in definition.refs
+    }
+
+    def used_by_class(used: _Definition) -> bool:
+        return (used.module, used.name) in in_classes
+
+    for definition in list(todo):  # a graded function that returns another's result
+        todo.extend(_returned(index, definition))
+    while todo:
+        definition = todo.pop()
+        key = (definition.module, definition.name)
+        if key in found:
+            continue
+        found.add(key)
+        for ref in sorted(definition.refs):
+            used = index.resolve(ref)
+            if used is None or not _is_private(used) or used.kind == "class":
+                continue
+            if used.module != definition.module:
+                continue  # a helper shared across modules (wrapping an angle) answers no task
+            if used_by_class(used):
+                continue  # a check of a parameter class's fields (free cells build those)
+            if used.kind == "value" and not _is_table(used.module, used.name):
+                continue  # a private constant (2 pi, a tolerance) is no answer
+            todo.append(used)
+    return found
+
+
+# ================================================================= the rewriting
+def _stub_function(node: ast.FunctionDef | ast.AsyncFunctionDef, shown: str) -> str:
+    """A ``def`` of the same name and docstring that takes anything and raises Withheld
+    (the parameters are in the docstring; defaults could name withheld tables)."""
+    doc = ast.get_docstring(node, clean=False)
+    lines = [f"def {node.name}(*args, **kwargs):"]
+    if doc is not None:
+        lines.append(f"    {doc!r}")
+    lines.append(
+        f'    raise __import__("robotsense._withheld", fromlist=["Withheld"]).Withheld({shown!r})'
+    )
+    return "\n".join(lines)
+
+
+def _stub_value(name: str, shown: str) -> str:
+    return (
+        f'{name} = __import__("robotsense._withheld", fromlist=["WithheldValue"])'
+        f".WithheldValue({shown!r})"
+    )
+
+
+def rewrite(source: str, module: str, names: set[str]) -> str:
+    """``source`` of ``module`` with its top-level definitions ``names`` withheld."""
+    tree = ast.parse(source)
+    lines = source.splitlines(keepends=True)
+    spans = []
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.name in names:
+            first = min([node.lineno, *(d.lineno for d in node.decorator_list)])
+            spans.append((first, node.end_lineno, _stub_function(node, f"{module}.{node.name}")))
+        elif isinstance(node, (ast.Assign, ast.AnnAssign)):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            if len(targets) == 1 and isinstance(targets[0], ast.Name):
+                name = targets[0].id
+                if name in names:
+                    spans.append(
+                        (node.lineno, node.end_lineno, _stub_value(name, f"{module}.{name}"))
+                    )
+    for first, last, text in sorted(spans, reverse=True):
+        lines[first - 1 : last] = [text + "\n"]
+    return "".join(lines)
+
+
+def package_dir() -> Path:
+    """The folder of the library's package in this process (the real one)."""
+    import robotsense
+
+    return Path(robotsense.__file__).resolve().parent
+
+
+@functools.lru_cache(maxsize=16)
+def _fingerprint(package_dir: Path, graded: frozenset[str]) -> str:
+    """What the copy is made from: the package's files and the graded names (read once
+    per process: the library does not change under a running grader)."""
+    digest = hashlib.sha256(repr(sorted(graded)).encode())
+    for path in sorted(package_dir.rglob("*")):
+        if path.is_file() and "__pycache__" not in path.parts:
+            digest.update(str(path.relative_to(package_dir)).encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def build(graded: Iterable[str], dest: Path, source: Path | None = None) -> Path:
+    """Write the kernel's library for ``graded`` into ``dest/robotsense`` (made new; the
+    folder ``dest`` must not exist) and return ``dest/robotsense``."""
+    source = source or package_dir()
+    names = withheld(graded, source)
+    target = dest / source.name
+    shutil.copytree(source, target, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    by_module: dict[str, set[str]] = {}
+    for module, name in names:
+        by_module.setdefault(module, set()).add(name)
+    index_paths = {_module_name(source, p): p for p in source.rglob("*.py")}
+    for module, members in by_module.items():
+        original = index_paths[module]
+        text = rewrite(original.read_text(encoding="utf-8"), module, members)
+        compile(text, str(original), "exec")  # a rewrite that does not parse is a bug here
+        (target / original.relative_to(source)).write_text(text, encoding="utf-8")
+    (target / "_withheld.py").write_text(_WITHHELD_MODULE, encoding="utf-8")
+    for folder, _dirs, files in os.walk(dest):
+        os.chmod(folder, 0o755)
+        for name in files:
+            os.chmod(os.path.join(folder, name), 0o644)
+    return target
+
+
+@functools.lru_cache(maxsize=16)
+def _cached(graded: frozenset[str], base: str, fingerprint: str) -> str:
+    final = Path(base) / f"library-{fingerprint}"
+    if not (final / "robotsense" / "_withheld.py").is_file():
+        work = Path(tempfile.mkdtemp(prefix="library-build-", dir=base))
+        build(graded, work / "copy")
+        try:
+            os.rename(work / "copy", final)
+        except OSError:  # another job made it first: theirs is the same
+            pass
+        shutil.rmtree(work, ignore_errors=True)
+    return str(final / "robotsense")
+
+
+def student_library(graded: Iterable[str], base: Path) -> Path:
+    """The kernel's library for ``graded`` under ``base`` (built once per library version
+    and set of graded names, then reused by every notebook and job slot)."""
+    base.mkdir(parents=True, exist_ok=True)
+    folder = package_dir()
+    key = frozenset(graded)
+    return Path(_cached(key, str(base.resolve()), _fingerprint(folder, key)))
+
+
+def describe(graded: Iterable[str]) -> list[str]:
+    """The dotted names withheld for ``graded``, sorted (for the README and the tests)."""
+    return sorted(f"{m}.{n}" for m, n in withheld(graded, package_dir()))

@@ -252,3 +252,21 @@ def test_in_the_sandbox_the_package_path_holds_the_copy(tmp_path):
 def test_bwrap_command_refuses_an_overlay_outside_the_bound_folders(tmp_path):
     with pytest.raises(ValueError, match="overlay folder"):
         bwrap_command(["true"], tmp_path / "k", ["/opt/x"], None, overlay=("/a", "/srv/pkg"))
+
+
+def test_the_command_lists_the_graded_and_withheld_names_of_a_release(capsys):
+    release = ROOT / "exercises" / "01_sensors" / "01_sensors.ipynb"
+    assert redact.main([str(release)]) == 0
+    out = capsys.readouterr().out
+    assert "graded functions: accuracy, classify_sensor," in out
+    assert "withheld: robotsense.sensors.SENSOR_CLASSES\n" in out
+    assert "withheld: robotsense.sensors.tof_distance\n" in out
+
+
+def test_the_command_names_the_argument_of_an_unreadable_notebook(tmp_path, capsys):
+    bad = tmp_path / "bad.ipynb"
+    bad.write_text("{not json")
+    with pytest.raises(SystemExit) as exc:
+        redact.main([str(bad)])
+    assert exc.value.code == 2
+    assert "notebook: cannot read cells of" in capsys.readouterr().err

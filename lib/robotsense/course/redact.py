@@ -404,3 +404,34 @@ def student_library(graded: Iterable[str], base: Path) -> Path:
 def describe(graded: Iterable[str]) -> list[str]:
     """The dotted names withheld for ``graded``, sorted (for the README and the tests)."""
     return sorted(f"{m}.{n}" for m, n in withheld(graded, package_dir()))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m robotsense.course.redact NOTEBOOK.ipynb``: what the kernel's library
+    withholds while that notebook (a release or an instructor's source) is graded."""
+    import argparse
+    import json
+
+    from .lint import graded_names
+
+    parser = argparse.ArgumentParser(
+        prog="python -m robotsense.course.redact",
+        description="List what the grading kernel's library withholds for a notebook.",
+    )
+    parser.add_argument("notebook", type=Path, help="a release or source notebook (.ipynb)")
+    args = parser.parse_args(argv)
+    try:
+        cells = json.loads(args.notebook.read_text(encoding="utf-8"))["cells"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        parser.error(f"notebook: cannot read cells of {args.notebook} ({exc})")
+    graded = graded_names(cells)
+    print(f"graded functions: {', '.join(sorted(graded)) or '(none)'}")
+    for name in describe(graded):
+        print(f"withheld: {name}")
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(main())

@@ -388,7 +388,7 @@ def test_identity_covers_the_library_files_and_the_packages():
 
     found = identity()
     assert "source robotsense/course/cluster.py" in found
-    assert "source robotsense/grading.py" in found
+    assert "source robotsense/grading/__init__.py" in found
     assert found["package distributed"] == distributed.__version__
     assert not any("__pycache__" in label for label in found)
 

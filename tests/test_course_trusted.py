@@ -402,7 +402,7 @@ def test_a_failed_check_is_recorded_message_first_without_grader_frames():
     lines = out["traceback"]
     assert "tof_distance: case 1 of 1 does not match the reference." in lines[0]
     assert len(lines) <= 15 and all(len(line) < 90 for line in lines)
-    assert not any("grading.py" in line or "Traceback" in line for line in lines)
+    assert not any("robotsense/grading" in line or "Traceback" in line for line in lines)
     assert out["ename"] == "AssertionError"
 
 

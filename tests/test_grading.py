@@ -944,7 +944,7 @@ def test_failure_shows_the_message_first_in_at_most_15_short_lines():
     text = "\n".join(lines)
     assert "hint:     the time of flight is the round trip: halve it" in text
     assert "problem:" in text and "expected:" in text and "returned:" in text
-    assert "grading.py" not in text and "Traceback" not in text
+    assert "robotsense/grading" not in text and "Traceback" not in text  # no grader frame
     assert str(info.value).count("\n") == 5  # the message itself: one line per field
 
 
@@ -1026,7 +1026,7 @@ def test_ipython_shows_the_message_and_no_frames(tmp_path):
 
     out = re.sub(r"\x1b\[[0-9;]*m", "", out).strip()
     assert out.startswith("tof_distance: case 1 of 1 does not match the reference."), out
-    assert "grading.py" not in out and "Traceback" not in out and "Cell In" not in out
+    assert "robotsense/grading" not in out and "Traceback" not in out and "Cell In" not in out
     assert len(out.splitlines()) <= 15
 
 
@@ -1075,3 +1075,141 @@ def test_generic_hints_name_the_mistake_in_the_right_direction():
     assert "did you compute a variance where a standard deviation is expected" in text
     text = failure(returns_std, sigma, cases=[(8.0,)])
     assert "did you compute a standard deviation where a variance is expected" in text
+
+
+# ----------------------------------------------------------------------------- the package
+#: Every name the single-module robotsense.grading defined (private ones included: tests,
+#: the trusted grader and the hostile cases use some of them through the package).
+OLD_MODULE_NAMES = (
+    "_LIBRARY _GRADING _COURSE _MAX_REPR GradingError DelegationTrap Hint _plain _show "
+    "_call_text _split_case _name_of DISPLAY_WIDTH DISPLAY_LINES _FIELD_LINES _LABEL _RED "
+    "_RESET _wrap_line _cut display_lines _student_line _render _show_as_message "
+    "_student_facing _quiet _report_warnings _call _call_reference _require_callable "
+    "_Mismatch _as_float_array _NUMPY_KINDS _plain_items _not_real _plain_int _stored_field "
+    "_dataclass_fields _shape_text _numbers_text _compare _matches _generic_hints _find_hint "
+    "_EXCEPTION_HINTS _exception_hint _changed_inputs _snapshot _restore _trapped_text "
+    "_advice _source_view _refuse_library result_kind _number_kind _kind_text check_function "
+    "check_raises _parameters_text check_signature _is_library_module_name _unwrap "
+    "_DATA_TYPES _library_data _Scanner _Chain _qualified _make_trap_code _library_trapped "
+    "check_not_delegating check_sampler"
+).split()
+
+
+def test_every_name_of_the_former_module_is_importable_from_the_package():
+    missing = [n for n in OLD_MODULE_NAMES if not hasattr(grading, n)]
+    assert not missing, f"no longer in robotsense.grading: {missing}"
+    assert grading._GRADING == "robotsense.grading"
+    assert (grading.DISPLAY_WIDTH, grading.DISPLAY_LINES, grading._MAX_REPR) == (79, 15, 400)
+
+
+def test_the_public_names_say_robotsense_grading_as_their_module():
+    for name in (*grading.__all__, "display_lines"):
+        assert getattr(grading, name).__module__ == "robotsense.grading", name
+    import pickle
+
+    hint = pickle.loads(pickle.dumps(Hint("m", len)))
+    assert type(hint) is Hint and hint.message == "m"
+
+
+def test_the_packages_modules_are_grading_code_not_the_library():
+    import pkgutil
+
+    names = [m.name for m in pkgutil.iter_modules(grading.__path__, "robotsense.grading.")]
+    assert "robotsense.grading.compare" in names and len(names) >= 8
+    for name in ["robotsense.grading", *names]:
+        assert not grading._is_library_module_name(name), name
+    assert grading._is_library_module_name("robotsense.sensors")
+    assert not grading._is_library_module_name("robotsense.course.trusted")
+    assert grading._is_library_module_name("robotsense.gradingx")  # not the package: library
+
+
+def test_the_whole_library_trap_leaves_every_grading_function_working():
+    with grading._library_trapped([], whole_library=True):
+        assert grading._compare(1.0, 1.0, 0.0, 0.0) is None
+        assert grading.display_lines("a") == ["a"]
+        with pytest.raises(grading.DelegationTrap, match="robotsense.sensors.tof_distance"):
+            sensors.tof_distance(0.01, 343.0)
+    assert sensors.tof_distance(0.01, 343.0) == pytest.approx(1.715)
+
+
+def test_a_library_closure_is_replaced_by_a_stand_in_the_trusted_grader_recognises(
+    monkeypatch,
+):
+    import types
+
+    module = types.ModuleType("robotsense._fake_closure")
+
+    def make():
+        factor = 2.0
+
+        def double(x):
+            return factor * x
+
+        return double
+
+    double = make()
+    double.__module__ = module.__name__
+    module.double = double
+    monkeypatch.setitem(sys.modules, module.__name__, module)
+    with grading._library_trapped([], whole_library=True):
+        stand_in = module.double
+        assert stand_in is not double
+        # robotsense.course.trusted._trapped_library reads these two attributes
+        assert (stand_in.__module__, stand_in.__name__) == ("robotsense.grading", "stand_in")
+        with pytest.raises(grading.DelegationTrap, match="make.<locals>.double"):
+            stand_in(1.0)
+    assert module.double is double and module.double(1.0) == 2.0
+
+
+def test_run_student_turns_a_trapped_call_into_a_failure_and_passes_the_stub_on():
+    def calls_reference(t):
+        return sensors.tof_distance(t, 343.0)
+
+    def unanswered(t):
+        raise NotImplementedError()
+
+    run = grading._run_student
+    with pytest.raises(AssertionError, match="called the library function"):
+        run(lambda: calls_reference(0.01), name="f", call="f(0.01)", trapped=[sensors.tof_distance])
+    with pytest.raises(NotImplementedError):
+        run(lambda: unanswered(0.01), name="f", call="f(0.01)")
+    stub = run(lambda: unanswered(0.01), name="f", call="f(0.01)", unanswered_ok=True)
+    assert isinstance(stub.raised, NotImplementedError) and stub.returned is None
+    failed = run(lambda: 1 / 0, name="f", call="f()")
+    assert isinstance(failed.raised, ZeroDivisionError)
+    with pytest.raises(ZeroDivisionError):
+        run(lambda: 1 / 0, name="f", call="f()", catch=(ValueError,))
+    done = run(lambda: np.log(np.zeros(1)), name="f", call="f()")
+    assert done.raised is None and done.returned[0] == -np.inf
+    assert [w.category for w in done.caught] == [RuntimeWarning]
+
+
+def test_compare_tries_the_comparers_in_the_order_of_its_table(monkeypatch):
+    # a bool is compared as a bool (before int), a dataclass as its fields (before tuple)
+    assert "(a bool)" in grading._compare(True, 1, 0.0, 0.0).problem
+    assert grading._compare(calibration.InfraredFit(1.0, 2.0), (1.0, 2.0), 0.0, 0.0) is None
+    from robotsense.grading import compare
+
+    table = compare._COMPARERS
+    assert [c.__name__ for _, c in table] == [
+        "_compare_dataclass",
+        "_compare_sequence",
+        "_compare_str",
+        "_compare_none",
+        "_compare_bool",
+        "_compare_int",
+    ]
+    # with int before bool, 1 would pass for True: the first assertion catches that order
+    monkeypatch.setattr(compare, "_COMPARERS", (table[5], *table[:5]))
+    assert grading._compare(True, 1, 0.0, 0.0) is None
+
+
+def test_the_location_of_a_student_error_skips_every_module_of_the_package():
+    def broken(t, speed=343.0):
+        return grading.display_lines(None)  # fails inside robotsense/grading/messages.py
+
+    with pytest.raises(AssertionError) as info:
+        grading.check_function(broken, sensors.tof_distance, [(0.01, 343.0)], name="broken")
+    text = "\n".join(shown(info.value))
+    assert "where:    line" in text and "of broken: return grading.display_lines(None)" in text
+    assert "display_lines" in text.split("where:")[1]

@@ -148,7 +148,7 @@ def test_nbgrader_validate_reports_exactly_the_failing_tagged_cell(tmp_path):
         check=False,
     ).stdout
     assert "VALIDATION FAILED ON 1 CELL(S)" in out, out[-3000:]
-    assert "tof_distance: case 1 of" in out and "robotsense/grading.py" not in out
+    assert "tof_distance: case 1 of" in out and "robotsense/grading" not in out
 
 
 # ----------------------------------------------------------------------- a real server
@@ -328,7 +328,7 @@ def test_run_all_in_jupyterlab_shows_every_test_result_and_student_tools(
         if grade_id == WRONG_CELL:
             shown = re.sub(r"\x1b\[[0-9;]*m", "", "\n".join(errors[0].traceback))
             assert shown.startswith("tof_distance: case 1 of"), shown
-            assert len(shown.splitlines()) <= 15 and "grading.py" not in shown
+            assert len(shown.splitlines()) <= 15 and "robotsense/grading" not in shown
     assert results.pop(WRONG_CELL) == "error"
     assert results and set(results.values()) == {"ok", "ran"}, results
     items = [m.strip() for m in menu if m.strip()]

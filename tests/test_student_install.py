@@ -99,7 +99,7 @@ def test_wheel_carries_the_package_data_and_the_student_config(student_zip):
         names = set(zf.namelist())
         assert "robotsense/data/killian.g2o.gz" in names
         assert "robotsense/data/PROVENANCE.md" in names
-        assert "robotsense/grading.py" in names
+        assert "robotsense/grading/__init__.py" in names
         for rel in wheel_mod.STUDENT_CONFIG:
             assert f"robotsense-0.1.0.data/data/{rel}" in names
         metadata = zf.read("robotsense-0.1.0.dist-info/METADATA").decode()
@@ -157,7 +157,7 @@ def test_every_blank_notebook_fails_validation_clearly(student_env, tmp_path):
         assert FAILED in out and SUCCESS not in out, f"3.{minor} {notebook.name}:\n{out[-2000:]}"
         assert "is not written yet" in out, f"3.{minor} {notebook.name}:\n{out[-2000:]}"
         assert "A test failed: # " in out, f"3.{minor} {notebook.name}: not message first"
-        assert "robotsense/grading.py" not in out, f"3.{minor} {notebook.name}: grader frames"
+        assert "robotsense/grading" not in out, f"3.{minor} {notebook.name}: grader frames"
 
 
 def test_motion_models_validates_beside_a_cpu_bound_process(student_env, tmp_path):

@@ -9,12 +9,13 @@ names*, :func:`.lint.graded_names`), nothing of the answer is left:
 
 - each library function of a graded name, and its plain twin ``<name>_reference``, keeps
   its name and docstring, but takes anything and only raises :class:`Withheld`;
-- so does every private function (``_name``) of the same module that such a function
-  uses, and what those use in turn (the fast paths and helpers that hold the answer's
-  arithmetic), and the private function of another module whose result a graded function
-  returns (``wrap_angle`` returns ``_se2.wrap(...)``); helpers shared across modules are
-  otherwise kept, since other library functions a student may call need them, and so
-  are the helpers a class uses (checks of a parameter class's fields);
+- so does every other function of a module holding a graded function (its simulators and
+  inverses could answer by search: ``quadrature_signals`` for ``quadrature_decode``), and
+  the private function of another module whose result a graded function returns
+  (``wrap_angle`` returns ``_se2.wrap(...)``); helpers shared across modules are otherwise
+  kept, since other library functions a student may call need them, and so are the
+  functions a class uses (checks of a parameter class's fields): the classes and scalar
+  constants of every module stay;
 - the tables (mappings, sequences, arrays, dataclass instances) of the modules holding a
   graded function, and the private tables the withheld functions read, become values on
   which every operation raises :class:`Withheld`.
@@ -53,8 +54,8 @@ class Withheld(NotImplementedError):
 
     def __init__(self, name):
         super().__init__(
-            f"{name} is withheld while this notebook is graded: it is (or computes) the "
-            "answer to a graded task. Use your own functions."
+            f"{name} is withheld while this notebook is graded: it is part of the answers "
+            "to the notebook's graded tasks. Use your own functions."
         )
 
 
@@ -254,11 +255,7 @@ def withheld(graded: Iterable[str], package_dir: Path) -> set[tuple[str, str]]:
                 todo.append(definition)
                 if definition.name in graded:
                     hosts.add(module.name)
-    for host in hosts:
-        for definition in index.modules[host].defs.values():
-            if definition.kind == "value" and not definition.name.startswith("_"):
-                if _is_table(host, definition.name):
-                    found.add((host, definition.name))
+    graded_defs = list(todo)
     in_classes = {
         ref
         for module in index.modules.values()
@@ -270,7 +267,14 @@ def withheld(graded: Iterable[str], package_dir: Path) -> set[tuple[str, str]]:
     def used_by_class(used: _Definition) -> bool:
         return (used.module, used.name) in in_classes
 
-    for definition in list(todo):  # a graded function that returns another's result
+    for host in hosts:  # a graded function's module keeps only its classes and constants
+        for definition in index.modules[host].defs.values():
+            if definition.kind == "value" and not definition.name.startswith("_"):
+                if _is_table(host, definition.name):
+                    found.add((host, definition.name))
+            elif definition.kind == "function" and not used_by_class(definition):
+                todo.append(definition)
+    for definition in graded_defs:  # a graded function that returns another's result
         todo.extend(_returned(index, definition))
     while todo:
         definition = todo.pop()

@@ -34,6 +34,7 @@ book: $(STAMP)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/mypy lib/robotsense
 
 test: $(STAMP) lint
 	$(VENV)/bin/python -m pytest

@@ -45,6 +45,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from robotsense._raycast import grid_tables
 from robotsense.datasets import load_killian
 from robotsense.grid import OccupancyGrid
 from robotsense.localization import MCLParams, mcl_step, weighted_mean_pose
@@ -160,7 +161,8 @@ def main() -> None:
     g = killian_map(poses, ranges, angles)
     t_map = time.perf_counter() - t0
     t0 = time.perf_counter()
-    g._field_levels  # noqa: B018  (the distance field and its levels, once per map)
+    tables = grid_tables(g)
+    tables.field_levels  # noqa: B018  (the distance field and its levels, once per map)
     t_tables = time.perf_counter() - t0
     odo = degraded_odometry(log.odometry_edges.measurement, rng)
     origin = np.zeros(3)
@@ -195,7 +197,7 @@ def main() -> None:
     p5 = particles(5000)
     n_loop = min(args.loop_particles, 5000)
     sub = p5[:n_loop].tolist()
-    field = g._field.tolist()
+    field = tables.field.tolist()
     u_list = (tuple(origin), tuple(odo[STEP_AT]))
     scan_list, angle_list = scan.tolist(), angles.tolist()
     t_lib, t_loop = [], []
@@ -213,7 +215,9 @@ def main() -> None:
         f"loop/library = {ratio:.0f}x (target >= 50x: {verdict(ratio >= 50)})")  # fmt: skip
 
     print("\n3. one step against one likelihood_field_model call on the same 5000 poses")
-    t_lf = median_time(lambda: likelihood_field_model(scan, p5, angles, g._field, g, SENSOR), reps)
+    t_lf = median_time(
+        lambda: likelihood_field_model(scan, p5, angles, tables.field, g, SENSOR), reps
+    )
     row("likelihood_field_model, 5000 poses", t_lf)
     ratio = lib5 / t_lf
     row("mcl_step, 5000 particles", lib5,

@@ -39,6 +39,7 @@ IGNORE = shutil.ignore_patterns(
     ".git",
     "_build",
     ".jupyter_cache",
+    ".mypy_cache",
     "__pycache__",
     ".pytest_cache",
     ".ruff_cache",

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from scipy import integrate, stats
 
+from robotsense._raycast import grid_tables
 from robotsense.distributions import prob_normal
 from robotsense.grid import OccupancyGrid, distance_field, ray_cast
 from robotsense.odometry import wrap_angle
@@ -1003,7 +1004,9 @@ def test_likelihood_field_still_refuses_a_bad_field_after_the_grids_own_was_used
     # other array, even after the own field was used with the same grid, is checked
     g = OccupancyGrid(np.eye(6, dtype=bool), 0.5)
     pr = LikelihoodFieldParams(10.0, 0.2)
-    good = likelihood_field_model([1.0, 2.0], [[1.0, 1.0, 0.3]], [0.0, 0.5], g._field, g, pr)
+    good = likelihood_field_model(
+        [1.0, 2.0], [[1.0, 1.0, 0.3]], [0.0, 0.5], grid_tables(g).field, g, pr
+    )
     ref = likelihood_field_model(
         [1.0, 2.0], [[1.0, 1.0, 0.3]], [0.0, 0.5], distance_field(g), g, pr
     )
@@ -1013,4 +1016,4 @@ def test_likelihood_field_still_refuses_a_bad_field_after_the_grids_own_was_used
         with pytest.raises(ValueError, match="field must hold distances >= 0"):
             likelihood_field_model([1.0], [1.0, 1.0, 0.0], [0.0], bad, g, pr)
     with pytest.raises(ValueError, match="field must have the shape of the grid"):
-        likelihood_field_model([1.0], [1.0, 1.0, 0.0], [0.0], g._field[:3], g, pr)
+        likelihood_field_model([1.0], [1.0, 1.0, 0.0], [0.0], grid_tables(g).field[:3], g, pr)

@@ -188,8 +188,8 @@ def _cone_free_runs(occ: np.ndarray, m: int, c: int = 0) -> np.ndarray:
         ahead = f[j0 + m : j1 + m]
         tail = np.minimum(ahead[:, :, c : c + rows], ahead[:, :, c + 1 : c + 1 + rows])
         tail += m
-        r = run[j0:j1]
-        f[j0:j1, :, :rows] = np.where(r < m, r, tail)
+        blocked = run[j0:j1]
+        f[j0:j1, :, :rows] = np.where(blocked < m, blocked, tail)
     return f[:cols, :, :rows].transpose(1, 2, 0)
 
 

@@ -46,7 +46,7 @@ from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from importlib import resources
-from typing import IO
+from typing import IO, cast
 
 import numpy as np
 
@@ -285,10 +285,10 @@ def _parse(lines: Iterable[str], source: str) -> PoseGraphLog:
             if any(r < 0 for r in ranges):
                 raise line.error("has a negative range")
             tail = 10 + n + m
-            poses = line.floats(tokens[tail : tail + 6], tail)
+            pose_pair = line.floats(tokens[tail : tail + 6], tail)
             stamp = line.floats([tokens[tail + 11]], tail + 11)
             scan_ranges.append(ranges)
-            scan_values.append(poses + stamp)
+            scan_values.append(pose_pair + stamp)
             scan_vertex.append(len(vertex_ids) - 1)
         elif tag in _IGNORED_TAGS:
             continue
@@ -434,9 +434,9 @@ def read_g2o(source: str | os.PathLike[str] | IO[str]) -> PoseGraphLog:
     Thrun 2003).
     """
     if hasattr(source, "read"):
-        name = getattr(source, "name", "<stream>")
-        return _parse(source, str(name))  # type: ignore[arg-type]
-    name = os.fspath(source)  # type: ignore[arg-type]
+        stream = cast(IO[str], source)  # any object with ``read`` is taken as a text stream
+        return _parse(stream, str(getattr(stream, "name", "<stream>")))
+    name = os.fspath(source)
     try:
         with _open_text(name) as f:
             return _parse(f, os.path.basename(name))

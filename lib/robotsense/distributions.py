@@ -45,6 +45,7 @@ def _shape(size: Any, name: str = "size") -> tuple[int, ...] | None:
     """Normalise ``size`` (None, an int or a tuple of ints) to a shape tuple."""
     if size is None:
         return None
+    dims: tuple[int, ...]
     if isinstance(size, (int, np.integer)) and not isinstance(size, bool):
         dims = (int(size),)
     else:

@@ -119,7 +119,7 @@ class OccupancyGrid:
     @property
     def shape(self) -> tuple[int, int]:
         """``(rows, cols)``."""
-        return self.occupied.shape  # type: ignore[return-value]
+        return self.occupied.shape
 
     @property
     def extent(self) -> tuple[float, float, float, float]:
@@ -293,21 +293,6 @@ class OccupancyGrid:
         computed on first use and kept; :func:`distance_field` gives the same in metres.
         """
         return self._tables.clearance
-
-    @property
-    def _field(self) -> np.ndarray:
-        """The grid's own distance field (m, read-only), as :func:`distance_field`.
-
-        Passed as ``field`` to :func:`~robotsense.sensor_models.likelihood_field_model`
-        (by :func:`~robotsense.localization.mcl_log_likelihood`), it is recognised and
-        not checked again (valid by construction).
-        """
-        return self._tables.field
-
-    @property
-    def _field_levels(self) -> tuple[np.ndarray, np.ndarray]:
-        """The distinct values of :attr:`_field` and every cell's level (see ``GridTables``)."""
-        return self._tables.field_levels
 
 
 def _grid(grid: Any) -> OccupancyGrid:

@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import ndimage
 
+from ._raycast import grid_tables
 from ._se2 import wrap as _wrap
 from ._validate import as_array, as_rng, require_positive, require_shape
 from .grid import OccupancyGrid
@@ -645,7 +646,7 @@ def mcl_log_likelihood(
         raise ValueError(f"scan must have shape (k,), one scan for all particles (got {z.shape})")
     if isinstance(prm.sensor, LikelihoodFieldParams):
         ll = likelihood_field_model(
-            z, p, angles, grid._field, grid, prm.sensor, sensor_offset=prm.sensor_offset
+            z, p, angles, grid_tables(grid).field, grid, prm.sensor, sensor_offset=prm.sensor_offset
         )
     else:
         ll = beam_range_finder_model(
@@ -917,7 +918,7 @@ def augmented_mcl_step(
     slow = _log_blend(slow, prm.alpha_slow, log_w_avg)
     fast = _log_blend(fast, prm.alpha_fast, log_w_avg)
     p_random = max(0.0, 1.0 - math.exp(fast - slow))
-    m = p.shape[0]
+    m = int(p.shape[0])
     resample = prm.ess_threshold >= 1.0 or ess < prm.ess_threshold * m or p_random > 0.0
     n_random = 0
     if resample:

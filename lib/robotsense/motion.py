@@ -82,6 +82,14 @@ _PROBS: dict[str, Callable[[ArrayLike, ArrayLike], Any]] = {
 
 Gen = np.random.Generator | int | None
 _NORMAL_3D = (2.0 * np.pi) ** 1.5
+#: Three results, each a float for scalar input or an array for a batch.
+_Triple = tuple[float | np.ndarray, float | np.ndarray, float | np.ndarray]
+
+
+def _triple(parts: Any) -> _Triple:
+    """The three items of ``parts`` (a sequence, or an array along axis 0) as floats or arrays."""
+    first, second, third = parts
+    return scalar_or_array(first), scalar_or_array(second), scalar_or_array(third)
 
 
 # --------------------------------------------------------------------------- validation
@@ -231,7 +239,7 @@ def relative_motion(
     a = require_shape(p0, "p0", (3,))
     b = require_shape(p1, "p1", (3,))
     _batch(p0=a.shape[:-1], p1=b.shape[:-1])
-    return tuple(scalar_or_array(c) for c in _relative(a, b)[:3])  # type: ignore[return-value]
+    return _triple(_relative(a, b)[:3])
 
 
 def compose_motion(
@@ -516,7 +524,7 @@ def sample_odometry_delta(
     shape = _output_shape(size, batch, "u")
     gen = as_rng(rng)
     z = _sample_delta(u0, u1, a, shape, gen, dist)
-    return tuple(scalar_or_array(c) for c in z)  # type: ignore[return-value]
+    return _triple(z)
 
 
 def sample_motion_model_odometry(
@@ -680,7 +688,7 @@ def velocity_from_poses(
     xt = require_shape(x_t, "x_t", (3,))
     t = require_positive(dt, "dt")
     _batch(x_prev=xp.shape[:-1], x_t=xt.shape[:-1], dt=t.shape)
-    return tuple(scalar_or_array(c) for c in _velocity_from_poses(xp, xt, t))  # type: ignore[return-value]
+    return _triple(_velocity_from_poses(xp, xt, t))
 
 
 def _velocity_variances(

@@ -51,6 +51,7 @@ from .sensors import LIDARS, LidarSpec
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
+    from matplotlib.typing import RcKeyType
 
 __all__ = [
     "CSS_PX_PER_INCH",
@@ -133,7 +134,7 @@ def figsize(width: str | float = "text", aspect: float = 0.45) -> tuple[float, f
     return (w, w * float(aspect))
 
 
-def book_rcparams() -> dict[str, Any]:
+def book_rcparams() -> dict[RcKeyType, Any]:
     """The matplotlib parameters of the book's figure style (see the module docstring).
 
     Opaque white backgrounds (the page's dark theme shows the figures inverted, by CSS
@@ -286,9 +287,10 @@ def legend_below(ax: Axes, *, gap_pt: float = 4.0, **kwargs: Any) -> Any:
         if key in kwargs:
             raise ValueError(f"{key} is set by legend_below and cannot be given")
     fig = ax.get_figure(root=True)
+    if fig is None:
+        raise ValueError("ax must belong to a figure")
     fig.draw_without_rendering()  # tick labels get their text and size
-    renderer = fig._get_renderer()
-    below = ax.xaxis.get_tightbbox(renderer)
+    below = ax.xaxis.get_tightbbox()  # measured with the figure's renderer
     depth_px = max(0.0, ax.bbox.y0 - below.y0) if below is not None else 0.0
     depth_pt = depth_px * 72.0 / fig.dpi + gap_pt
     transform = offset_copy(ax.transAxes, fig=fig, y=-depth_pt, units="points")
@@ -478,7 +480,7 @@ def plot_range_model(
         raise ValueError(f"model must be a RangeModel (got {type(model).__name__})")
     if (d is None) != (z is None):
         raise ValueError("d and z must be given together (the raw data) or not at all")
-    if d is not None:
+    if d is not None and z is not None:
         d_arr, z_arr = _same_1d(d, z, "d", "z")
         ax.plot(d_arr, z_arr, ".", markersize=2, alpha=0.3, color="0.5", label="raw readings")
     full = model.count > 0

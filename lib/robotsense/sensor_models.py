@@ -824,8 +824,9 @@ def learn_intrinsic_parameters(
             lam = _m_update(lam, lam_new, lambda v, e1=e[1]: q_short(v, e1), m_step)
         c_hit, c_short = dens_hit(sigma), dens_short(lam)
     w = w / w.sum()
+    w_hit, w_short, w_max, w_rand = (float(v) for v in w)
     fitted = BeamParams(
-        zm, sigma, lam, *(float(v) for v in w), max_form=p.max_form, z_small=p.z_small
+        zm, sigma, lam, w_hit, w_short, w_max, w_rand, max_form=p.max_form, z_small=p.z_small
     )
     return fitted, np.asarray(history)
 
@@ -1472,8 +1473,8 @@ def scan_match(
     coarse = LikelihoodFieldParams(pr.z_max, max(pr.sigma_hit, float(spacing[:2].max())),
                                    pr.w_hit, pr.w_rand)  # fmt: skip
 
-    def score(p: np.ndarray, prm: LikelihoodFieldParams) -> np.ndarray:
-        return likelihood_field_model(z_use, p, a, field, grid, prm, interpolation="bilinear")  # type: ignore[return-value]
+    def score(p: np.ndarray, prm: LikelihoodFieldParams) -> float | np.ndarray:
+        return likelihood_field_model(z_use, p, a, field, grid, prm, interpolation="bilinear")
 
     scores = np.asarray(score(cand, coarse))
     pose = cand[int(np.argmax(scores))]

@@ -21,7 +21,7 @@ from collections.abc import Sequence
 # "iri" string formats, and that compiles 38 grammars at import: 1.5 s per `course` process
 # on a quiet machine, up to 7 s on a loaded one. No schema that nbformat or nbgrader checks
 # uses those formats; without the module jsonschema skips them.
-sys.modules.setdefault("rfc3987_syntax", None)
+sys.modules.setdefault("rfc3987_syntax", None)  # type: ignore[arg-type]  # None blocks an import
 
 
 def main(argv: Sequence[str] | None = None) -> int:

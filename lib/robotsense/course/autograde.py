@@ -187,7 +187,8 @@ def _worker(settings_file: str) -> int:
     from .execute import NOTES, TIMINGS
 
     if helper is not None and execute._TRUSTED is None:
-        execute._TRUSTED = helper  # the same log path as GuardedExecute._helper's
+        # the same log path as GuardedExecute._helper's
+        execute._TRUSTED = helper
 
     for line in sys.stdin:
         student = line.strip()
@@ -233,6 +234,12 @@ def _descendants(pid: int) -> list[int]:
     return found
 
 
+def _close_stdin(proc: subprocess.Popen[str]) -> None:
+    """Close the worker's stdin (its end of input), if it has one."""
+    if proc.stdin is not None:
+        proc.stdin.close()
+
+
 def _stop(proc: subprocess.Popen) -> None:
     """End the worker's process group and those of its descendants (its kernel has its own)."""
     if proc.poll() is None:
@@ -255,7 +262,7 @@ class _Slot:
         self.dir = base / f"slot-{index}"
         self.scratch = self.dir / "course"
         self.kernels = self.dir / "kernels"
-        self.proc: subprocess.Popen | None = None
+        self.proc: subprocess.Popen[str] | None = None
         self.lines: queue.Queue = queue.Queue()
         self.notes: list[str] = []  # the worker's notes on the last student graded
         self.timings: dict[str, float] = {}  # phase -> seconds, for the timing log
@@ -355,14 +362,14 @@ class _Slot:
     def stop(self) -> None:
         if self.proc is not None:
             with contextlib.suppress(OSError):
-                self.proc.stdin.close()
+                _close_stdin(self.proc)
             _stop(self.proc)
             self.proc = None
 
     def close(self) -> None:
         if self.proc is not None and self.proc.poll() is None:
             with contextlib.suppress(OSError):
-                self.proc.stdin.close()
+                _close_stdin(self.proc)
             with contextlib.suppress(subprocess.TimeoutExpired):
                 self.proc.wait(timeout=30)
         self.stop()
@@ -391,8 +398,10 @@ class _Slot:
         self.notes = []
         if self.proc is None or self.proc.poll() is not None:
             self.start()
-        self.proc.stdin.write(student + "\n")
-        self.proc.stdin.flush()
+        proc = self.proc
+        assert proc is not None and proc.stdin is not None  # started, with stdin=PIPE
+        proc.stdin.write(student + "\n")
+        proc.stdin.flush()
         noise: list[str] = []
         timeout = self.opts.timeout
         deadline = None if timeout is None else time.monotonic() + timeout
@@ -405,7 +414,7 @@ class _Slot:
                 note = f"[course | ERROR] stopped after the time limit of {timeout:g} s"
                 return NbgraderResult(None, "".join(noise) + note + "\n")
             if line is None:  # the worker ended without a result for this student
-                code = self.proc.poll()
+                code = proc.poll()
                 self.stop()
                 note = (
                     f"[course | ERROR] the grading process ended (status {code}) "

@@ -123,6 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--dry-run", action="store_true", help="only show what would be collected and skipped"
     )
 
+    grade_defaults = GradeOptions()  # one place for the defaults: the dataclass's fields
     p = sub.add_parser(
         "grade",
         parents=[common],
@@ -160,14 +161,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--timeout",
         type=float,
-        default=900.0,
+        default=grade_defaults.timeout,
         metavar="SECONDS",
         help="time limit of one student's grading run (default: %(default)g)",
     )
     p.add_argument(
         "--cell-timeout",
         type=int,
-        default=None,
+        default=grade_defaults.cell_timeout,
         metavar="SECONDS",
         help="time limit of one cell (default: c.Execute.timeout of nbgrader_config.py)",
     )
@@ -175,14 +176,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--jobs",
         "-j",
         type=int,
-        default=1,
+        default=grade_defaults.jobs,
         metavar="N",
         help="grade N students at a time (default: %(default)s)",
     )
     p.add_argument(
         "--cluster",
         metavar="ADDRESS",
-        default=None,
+        default=grade_defaults.cluster,
         help="grade on the Dask scheduler at ADDRESS (tcp://HOST:PORT), on workers started "
         "with `dask worker ADDRESS` in checkouts of the same commit; each worker grades as "
         "many students at a time as it has threads (--jobs is not used); this process "
@@ -191,9 +192,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--sandbox",
         choices=("auto", "bwrap", "limits"),
-        default="auto",
-        help="bwrap: require bubblewrap; limits: resource limits only; auto (default): "
-        "bwrap when it works here",
+        default=grade_defaults.sandbox,
+        help="bwrap: require bubblewrap; limits: resource limits only; auto: bwrap when it "
+        "works here (default: %(default)s)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 

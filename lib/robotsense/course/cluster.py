@@ -233,7 +233,8 @@ class _Run:
         self.course = Course(root)
         from .autograde import GradeOptions
 
-        self.options = GradeOptions(**{**setup.options, "jobs": 1, "cluster": None})
+        options: dict[str, Any] = {**setup.options, "jobs": 1, "cluster": None}
+        self.options = GradeOptions(**options)
         self.free: list[_Slot] = []
         self.locks: list[int] = []
         self.busy = 0
@@ -651,14 +652,14 @@ def cluster_each(
                         run = _apply(course, assignment, result)
                         item = Graded(student, run, list(result["notes"]))
                 else:
-                    exc = future.exception() if future.status == "error" else None
-                    if isinstance(exc, KilledWorker):
-                        why = f"the workers grading this student died twice, not tried again: {exc}"
+                    err = future.exception() if future.status == "error" else None
+                    if isinstance(err, KilledWorker):
+                        why = f"the workers grading this student died twice, not tried again: {err}"
                         item = _failed(student, notes, why)
                     elif attempts[student] < MAX_ATTEMPTS:
                         submit(student)
                     else:
-                        why = f"the task failed on the cluster: {type(exc).__name__}: {exc}"
+                        why = f"the task failed on the cluster: {type(err).__name__}: {err}"
                         item = _failed(student, notes, why)
                 future.release()
                 if item is not None:

@@ -21,6 +21,7 @@ first moved to ``submitted-backup/<student>/<assignment>/<UTC time>/``, never ov
 
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 import zipfile
@@ -231,7 +232,7 @@ def _zip_entries(archive: zipfile.ZipFile) -> list[Entry]:
             Entry(
                 info.filename,
                 info.file_size,
-                lambda info=info: archive.read(info),
+                functools.partial(archive.read, info),
                 is_link=mode == 0o120000,
             )
         )

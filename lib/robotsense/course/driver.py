@@ -206,7 +206,7 @@ def _trapped(names: list) -> Any:
 # ----------------------------------------------------------------------------- requests
 def _lookup(names: Any) -> dict:
     ns = _user_ns()
-    out = {}
+    out: dict[str, dict[str, Any]] = {}
     for name in names if isinstance(names, list) else []:
         if not isinstance(name, str) or name not in ns:
             out[str(name)] = {"missing": True}

@@ -58,7 +58,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from jupyter_client.kernelspec import KernelSpec
 from jupyter_client.manager import AsyncKernelManager
@@ -71,6 +71,9 @@ from traitlets import Bool, Dict, Integer, Unicode
 
 from .sandbox import BASE_UID, Limits, choose_mode, python_binds
 
+if TYPE_CHECKING:
+    from .trusted import TrustedProcess
+
 #: Notes on the hand-in just graded (the tripwire's findings), read and cleared by the
 #: worker of :mod:`.autograde` after each student.
 NOTES: list[str] = []
@@ -79,7 +82,7 @@ NOTES: list[str] = []
 #: timing log, :func:`_timed`).
 TIMINGS: dict[str, float] = {}
 #: The worker's trusted test process (:class:`.trusted.TrustedProcess`), reused per notebook.
-_TRUSTED = None
+_TRUSTED: TrustedProcess | None = None
 #: The user expression that asks the kernel's driver (:mod:`.driver`).
 _ASK = "__import__('importlib').import_module('robotsense.course.driver').answer({!r})"
 #: Seconds a kernel gets to answer after it was interrupted at the time limit.
@@ -649,13 +652,13 @@ class GuardedExecute(Execute):
         if interrupted is not None:
             return {"timeout": True}
         content = msg.get("content", {})
-        value = (
+        reply: Any = (
             content.get("user_expressions", {}).get("r") if content.get("status") == "ok" else None
         )
-        if not isinstance(value, dict) or value.get("status") != "ok":
-            why = content.get("ename") or (value or {}).get("ename") or "no value"
+        if not isinstance(reply, dict) or reply.get("status") != "ok":
+            why = content.get("ename") or (reply or {}).get("ename") or "no value"
             return {"error": str(why)[:200]}
-        text = value.get("data", {}).get("text/plain", "")
+        text = reply.get("data", {}).get("text/plain", "")
         try:
             answer = ast.literal_eval(text)
         except (ValueError, SyntaxError, MemoryError, RecursionError):
@@ -697,7 +700,7 @@ class GuardedExecute(Execute):
         if now is None:
             return ["the kernel did not answer the probe"]
         changed = []
-        for module, names in self._baseline.items():
+        for module, names in (self._baseline or {}).items():
             if module == "<shell instance>":
                 extra = sorted(set(now.get(module, [])) - set(names))
                 changed += [f"the shell's {n}" for n in extra]

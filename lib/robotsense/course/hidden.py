@@ -91,8 +91,10 @@ class HideHiddenTests(ClearHiddenTests):
     """ClearHiddenTests that also cuts the tracebacks of the cells it cleared and removes
     hidden-test lines from every output."""
 
+    _secret: set[str]  # the hidden-test lines of the notebook being processed
+
     def preprocess(self, nb, resources):  # noqa: D102 - nbconvert's API
-        self._secret: set[str] = set()
+        self._secret = set()
         for cell in nb.cells:
             if cell.cell_type == "code":
                 self._secret |= hidden_lines(
@@ -101,7 +103,7 @@ class HideHiddenTests(ClearHiddenTests):
         return super().preprocess(nb, resources)
 
     def _scrub_outputs(self, cell) -> None:
-        secret = getattr(self, "_secret", set())
+        secret: set[str] = getattr(self, "_secret", set())
         if not secret:
             return
         for output in cell.get("outputs", []):

@@ -402,7 +402,7 @@ def restructure(nb, release, name: str, log: Intake) -> nbformat.NotebookNode:
     metadata and cell type; the release kernelspec."""
     shown = printable(name, 80)
     release_cells = {_grade_id(c): c for c in release.cells if _grade_id(c)}
-    order = [_grade_id(c) for c in release.cells if _grade_id(c)]
+    order = [g for g in map(_grade_id, release.cells) if g]
     head: list = []
     groups: dict[str, list] = {}
     current = head

@@ -17,6 +17,10 @@ import sys
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # pragma: no cover - nbgrader is imported where it is used
+    from nbgrader.api import Gradebook
 
 CONFIG_NAME = "nbgrader_config.py"
 DIRECTORY_STRUCTURE = ("{nbgrader_step}", "{student_id}", "{assignment_id}")
@@ -288,7 +292,7 @@ class Course:
         return True
 
     @contextlib.contextmanager
-    def gradebook(self) -> Iterator[object]:
+    def gradebook(self) -> Iterator[Gradebook]:
         """An open :class:`nbgrader.api.Gradebook` (created on first use, as nbgrader does)."""
         from nbgrader.api import Gradebook
 

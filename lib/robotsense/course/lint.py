@@ -360,21 +360,28 @@ def _python_of(source: str) -> str:
     return TransformerManager().transform_cell(source)
 
 
-def _is_matplotlib_magic(node: ast.Call) -> bool:
+def _matplotlib_magic_getter(node: ast.Call) -> ast.Name | None:
+    """The ``get_ipython`` of a ``get_ipython().run_line_magic("matplotlib", ARG)`` call
+    with an allowed ARG, else None."""
     func = node.func
-    return (
-        isinstance(func, ast.Attribute)
-        and func.attr == "run_line_magic"
-        and isinstance(func.value, ast.Call)
-        and isinstance(func.value.func, ast.Name)
-        and func.value.func.id == "get_ipython"
+    if not (isinstance(func, ast.Attribute) and isinstance(func.value, ast.Call)):
+        return None
+    getter = func.value.func
+    args = node.args
+    magic = (
+        func.attr == "run_line_magic"
+        and isinstance(getter, ast.Name)
+        and getter.id == "get_ipython"
         and not func.value.args
-        and len(node.args) == 2
-        and all(isinstance(a, ast.Constant) and isinstance(a.value, str) for a in node.args)
-        and node.args[0].value == "matplotlib"
-        and _MAGIC_ARGUMENT.fullmatch(node.args[1].value) is not None
+        and len(args) == 2
+        and isinstance(args[0], ast.Constant)
+        and args[0].value == "matplotlib"
+        and isinstance(args[1], ast.Constant)
+        and isinstance(args[1].value, str)
+        and _MAGIC_ARGUMENT.fullmatch(args[1].value) is not None
         and not node.keywords
     )
+    return getter if magic and isinstance(getter, ast.Name) else None
 
 
 #: What ``%matplotlib`` may be given: a backend's plain name (IPython expands ``{...}`` and
@@ -472,7 +479,8 @@ def graded_names(cells: Sequence[Any]) -> set[str]:
             tree = ast.parse(_python_of(_source(cell)))
         except Exception:  # noqa: BLE001 - an unreadable test cell names nothing
             continue
-        bound, loaded = set(), set()
+        bound: set[str] = set()
+        loaded: set[str] = set()
         for node in ast.walk(tree):
             if isinstance(node, ast.Name):
                 (loaded if isinstance(node.ctx, ast.Load) else bound).add(node.id)
@@ -618,7 +626,7 @@ class _Checker(ast.NodeVisitor):
         self.owners.pop()
         self.assigners.pop()
 
-    def visit_FunctionDef(self, node: ast.FunctionDef) -> None:
+    def visit_FunctionDef(self, node: ast.FunctionDef | ast.AsyncFunctionDef) -> None:
         if node.name in MEMORY_PROTOCOLS:
             self.add("dunder-name", node, f"def {node.name}")
         self._function(node)
@@ -737,9 +745,10 @@ class _Checker(ast.NodeVisitor):
     def visit_Attribute(self, node: ast.Attribute) -> None:
         attr = node.attr
         base = node.value
-        own = isinstance(base, ast.Name) and self.owner() is not None and base.id == self.owner()
-        mine = isinstance(base, ast.Name) and self.assigner() is not None
-        mine = mine and base.id == self.assigner()
+        base_name = base.id if isinstance(base, ast.Name) else None
+        own = base_name is not None and self.owner() is not None and base_name == self.owner()
+        mine = base_name is not None and self.assigner() is not None
+        mine = mine and base_name == self.assigner()
         if isinstance(node.ctx, (ast.Store, ast.Del)) and not mine:
             verb = "del" if isinstance(node.ctx, ast.Del) else "assigns"
             where = " outside __init__ or a classmethod" if own else ""
@@ -812,8 +821,9 @@ class _Checker(ast.NodeVisitor):
 
     def visit_Call(self, node: ast.Call) -> None:
         self.called.add(id(node.func))
-        if _is_matplotlib_magic(node):
-            self.allowed_calls.add(id(node.func.value.func))
+        getter = _matplotlib_magic_getter(node)
+        if getter is not None:
+            self.allowed_calls.add(id(getter))
         for kw in node.keywords:
             if kw.arg in ("allow_pickle", "fix_imports"):
                 self.add("pickle", node, f"{kw.arg}=")
@@ -969,9 +979,10 @@ def lint_cells(cells: Sequence[Any], release_sources: Iterable[str] = ()) -> lis
     library = _Library(answers=_library_answers(graded), graded=graded)
     trees = {index: _parse(_source(cell)) for index, cell in code if not _is_test(cell)}
     for index, cell in code:
-        if isinstance(trees.get(index), ast.AST):  # an unreadable cell binds nothing
-            library.record(trees[index], answers_too=_checked(cell))
-    out = []
+        parsed = trees.get(index)
+        if isinstance(parsed, ast.AST):  # an unreadable cell binds nothing
+            library.record(parsed, answers_too=_checked(cell))
+    out: list[Finding] = []
     for index, cell in code:
         if not _checked(cell) or _source(cell) in instructor:
             continue

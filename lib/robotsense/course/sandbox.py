@@ -112,7 +112,7 @@ def python_binds() -> list[str]:
         if entry and os.path.isabs(entry) and os.path.isdir(entry):
             paths.add(os.path.realpath(entry))
     cwd = os.path.realpath(os.getcwd())
-    keep = []
+    keep: list[str] = []
     for p in sorted(paths, key=len):
         real = os.path.realpath(p)
         if real in ("/", "/usr", "/etc") or cwd == real or cwd.startswith(real + os.sep):
@@ -165,15 +165,15 @@ def bwrap_command(
             cmd += ["--ro-bind", str(path), str(path)]
     cmd += ["--proc", "/proc", "--dev", "/dev", "--tmpfs", "/tmp"]
     made: set[str] = {"/", "/usr", "/etc", "/tmp", "/proc", "/dev"}
-    for path in [*binds, str(kernel_dir)]:
+    for bind in [*binds, str(kernel_dir)]:
         # bwrap makes missing parents of a mount point 0700: make them traversable
-        for parent in reversed(Path(path).parents):
+        for parent in reversed(Path(bind).parents):
             if str(parent) not in made:
                 made.add(str(parent))
                 cmd += ["--perms", "0755", "--dir", str(parent)]
-        made.add(path)
-        if path != str(kernel_dir):
-            cmd += ["--ro-bind", path, path]
+        made.add(bind)
+        if bind != str(kernel_dir):
+            cmd += ["--ro-bind", bind, bind]
     if overlay is not None:
         copy, folder = overlay
         if not any(folder == b or folder.startswith(b.rstrip("/") + "/") for b in binds):

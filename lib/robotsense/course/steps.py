@@ -187,7 +187,6 @@ def grade(
     assignment: str,
     *,
     students: Sequence[str] = (),
-    timeout: float | None = None,
     options: GradeOptions | None = None,
     progress: bool = True,
     echo: bool = False,
@@ -199,13 +198,10 @@ def grade(
     (:mod:`.autograde`). nbgrader's autograde with ``force`` grades from scratch each time,
     so a second run gives the same gradebook. A student whose grading fails (more than
     ``options.timeout`` seconds, an error of nbgrader) is reported and the others go on.
-    ``timeout`` (kept for callers of earlier versions) overrides ``options.timeout``.
     """
     from tqdm import tqdm
 
     options = options or GradeOptions()
-    if timeout is not None:
-        options.timeout = timeout
     course.check_assignment(assignment)
     _require_in_gradebook(course, assignment)
     if not (course.release_dir / assignment).is_dir():

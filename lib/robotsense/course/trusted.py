@@ -57,7 +57,7 @@ import traceback
 import types
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import IO, TYPE_CHECKING, Any
 
 from . import wire
 
@@ -219,6 +219,13 @@ class Proxy:
 
     __module__ = "__main__"  # what the checkers see: not the library's
 
+    if TYPE_CHECKING:  # set by __init__ (declared here for mypy only: no class attributes)
+        _helper: _Helper
+        __name__: str
+        _reported_module: str
+        _signature: inspect.Signature | None
+        _source_view: Any
+
     def __init__(self, helper: _Helper, name: str, module: str, qualname: str) -> None:
         object.__setattr__(self, "_helper", helper)
         object.__setattr__(self, "__name__", name)
@@ -245,9 +252,11 @@ class Proxy:
 
     @property
     def __signature__(self) -> inspect.Signature:
-        if self._signature is None:
-            object.__setattr__(self, "_signature", self._helper.signature(self.__name__))
-        return self._signature
+        signature = self._signature
+        if signature is None:
+            signature = self._helper.signature(self.__name__)
+            object.__setattr__(self, "_signature", signature)
+        return signature
 
     def __grading_source__(self) -> Any:
         """What :mod:`robotsense.grading` inspects statically in place of this function: its
@@ -395,7 +404,7 @@ def _header_targets(stmt: ast.stmt) -> list[str]:
     elif isinstance(stmt, (ast.With, ast.AsyncWith)):
         nodes += [i.optional_vars for i in stmt.items if i.optional_vars is not None]
     names = [n.id for node in nodes for n in ast.walk(node) if isinstance(n, ast.Name)]
-    if isinstance(stmt, ast.Try) or type(stmt).__name__ == "TryStar":
+    if isinstance(stmt, (ast.Try, ast.TryStar)):
         names += [h.name for h in stmt.handlers if h.name]
     return names
 
@@ -482,7 +491,7 @@ def free_names(source: str) -> list[str]:
                 bound.add((alias.asname or alias.name).split(".")[0])
         elif isinstance(node, ast.ExceptHandler) and node.name:
             bound.add(node.name)
-        elif type(node).__name__ in ("MatchAs", "MatchStar") and getattr(node, "name", None):
+        elif isinstance(node, (ast.MatchAs, ast.MatchStar)) and node.name:
             bound.add(node.name)
     keep = [n for n in dict.fromkeys(loaded) if n not in bound and not hasattr(builtins, n)]
     return keep
@@ -657,7 +666,8 @@ class _Helper:
         if not wanted:
             return
         answer = self.ask({"op": "lookup", "names": wanted})
-        found = answer.get("ok") if isinstance(answer.get("ok"), dict) else {}
+        ok = answer.get("ok")
+        found = ok if isinstance(ok, dict) else {}
         for name in wanted:
             info = found.get(name)
             self.ns.pop(name, None)
@@ -813,11 +823,18 @@ def main() -> int:
 
 
 # ============================================================================ worker side
+def _fileno(pipe: IO[bytes] | None) -> int:
+    """The descriptor of a pipe to the helper process (RuntimeError when none is running)."""
+    if pipe is None:
+        raise RuntimeError("the trusted test process is not running")
+    return pipe.fileno()
+
+
 class TrustedProcess:
     """The worker's handle on its helper process (started on demand, reused per notebook)."""
 
     def __init__(self, log: Path | None = None) -> None:
-        self.proc: subprocess.Popen | None = None
+        self.proc: subprocess.Popen[bytes] | None = None
         self.log = log
         self.ready = False
 
@@ -830,7 +847,9 @@ class TrustedProcess:
 
     def wait_ready(self, timeout: float = 120.0) -> None:
         """Wait for the process :meth:`launch` started to have imported the library."""
-        msg = _recv(self.proc.stdout.fileno(), time.monotonic() + timeout)
+        msg = _recv(
+            _fileno(None if self.proc is None else self.proc.stdout), time.monotonic() + timeout
+        )
         if msg.get("op") != "ready":
             raise RuntimeError("the trusted test process did not start")
         self.ready = True
@@ -849,7 +868,7 @@ class TrustedProcess:
                 close_fds=True,
             )
         finally:
-            if self.log:
+            if not isinstance(err, int):
                 err.close()
 
     def stop(self) -> None:
@@ -860,14 +879,15 @@ class TrustedProcess:
                 self.proc.wait(timeout=10)
             for stream in (self.proc.stdin, self.proc.stdout):
                 with contextlib.suppress(Exception):
-                    stream.close()
+                    if stream is not None:
+                        stream.close()
             self.proc = None
 
     def send(self, obj: Any) -> None:
-        _send(self.proc.stdin.fileno(), obj)
+        _send(_fileno(None if self.proc is None else self.proc.stdin), obj)
 
     def recv(self, deadline: float | None) -> Any:
-        return _recv(self.proc.stdout.fileno(), deadline)
+        return _recv(_fileno(None if self.proc is None else self.proc.stdout), deadline)
 
     def begin(self) -> None:
         """A new notebook: an empty namespace (the process is started if needed)."""

@@ -40,7 +40,7 @@ import io
 import json
 import re
 import sys
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 
@@ -65,6 +65,9 @@ class Record:
     """A dataclass object that came across the boundary: its type's name and its fields,
     stored as plain attributes (no property, no method of the sender)."""
 
+    _record_type: tuple[str, str]  # (module, qualname) of the sender's dataclass
+    _record_fields: tuple[str, ...]  # the field names, in order
+
     def __init__(self, module: str, qualname: str, fields: list[tuple[str, Any]]) -> None:
         object.__setattr__(self, "_record_type", (module, qualname))
         object.__setattr__(self, "_record_fields", tuple(name for name, _ in fields))
@@ -82,7 +85,7 @@ class Record:
             _same(getattr(self, n), getattr(other, n, None)) for n in self._record_fields
         )
 
-    __hash__ = None  # type: ignore[assignment]
+    __hash__ = None  # type: ignore[assignment]  # unhashable, as __eq__ compares mutable fields
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -92,7 +95,7 @@ def _same(a: Any, b: Any) -> bool:
         return False
 
 
-def _is_library(module: Any) -> bool:
+def _is_library(module: Any) -> TypeGuard[str]:
     return isinstance(module, str) and (module == LIBRARY or module.startswith(LIBRARY + "."))
 
 
@@ -149,8 +152,10 @@ class Encoder:
         if kind is list:
             return {"l": [self.encode(v, depth + 1) for v in list.__iter__(value)]}
         if isinstance(value, (tuple, list)):  # a namedtuple, a student's subclass
-            base, tag = (tuple, "ts") if isinstance(value, tuple) else (list, "ls")
-            items = [self.encode(v, depth + 1) for v in base.__iter__(value)]
+            if isinstance(value, tuple):
+                tag, items = "ts", [self.encode(v, depth + 1) for v in tuple.__iter__(value)]
+            else:
+                tag, items = "ls", [self.encode(v, depth + 1) for v in list.__iter__(value)]
             return {tag: [_type_name(kind), items]}
         if kind is dict:
             return {
@@ -361,7 +366,9 @@ def library_function_name(func: Any) -> str | None:
     qualname = getattr(func, "__qualname__", None)
     if not _is_library(module) or not isinstance(qualname, str) or "<" in qualname:
         return None
-    if module == f"{LIBRARY}.grading" or module.startswith(f"{LIBRARY}.course"):
+    if module == f"{LIBRARY}.grading" or module.startswith(
+        (f"{LIBRARY}.grading.", f"{LIBRARY}.course")
+    ):
         return None
     found: Any = sys.modules.get(module)
     for part in qualname.split("."):

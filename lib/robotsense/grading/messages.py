@@ -167,8 +167,8 @@ def display_lines(message: str) -> list[str]:
     groups: list[list[str]] = []
     labels: list[str | None] = []
     for line in message.rstrip("\n").split("\n"):
-        label = _LABEL.match(line)
-        labels.append(label.group(2) if label else None)
+        found = _LABEL.match(line)
+        labels.append(found.group(2) if found else None)
         groups.append(_wrap_line(line))
     for label, limit in _FIELD_LINES.items():
         for i, name in enumerate(labels):

@@ -245,9 +245,9 @@ def _target_moments(
 ) -> _Moments:
     """The exact moments where given, else those of the reference's ``n_ref`` samples."""
     n = x.size
-    mu = float(mean) if mean is not None else float(np.mean(ref))
-    sigma2 = float(var) if var is not None else float(np.var(ref))
     pool = ref if ref is not None else x
+    mu = float(mean) if mean is not None else float(np.mean(pool))
+    sigma2 = float(var) if var is not None else float(np.var(pool))
     mu4 = float(np.mean((pool - mu) ** 4))
     # an estimated reference moment adds its own sampling variance to the difference
     spread_mean = 1 / n + (1 / n_ref if mean is None else 0.0)

@@ -492,3 +492,27 @@ def test_a_students_exception_never_poses_as_the_graders_or_escapes_the_checkers
         trusted._raise_from(record, None)
     assert type(info.value).__name__ == (name or record["type"])
     assert type(info.value).__name__ not in trusted.GRADER_LABELS
+
+
+def test_every_error_name_the_grader_writes_is_a_grader_label():
+    """A student's exception may not pose as the grader's own error: GRADER_LABELS must
+    hold every ``ename`` that execute.py and trusted.py write into a graded notebook."""
+    import ast
+    from pathlib import Path
+
+    from robotsense.course import execute, trusted
+
+    written = set()
+    for module in (execute, trusted):
+        tree = ast.parse(Path(module.__file__).read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "_error":
+                if node.args and isinstance(node.args[0], ast.Constant):
+                    written.add(node.args[0].value)
+            if isinstance(node, ast.Dict):
+                for key, value in zip(node.keys, node.values, strict=True):
+                    if isinstance(key, ast.Constant) and key.value == "ename":
+                        if isinstance(value, ast.Constant):
+                            written.add(value.value)
+    assert {"CellTimeout", "KernelDied", "NotRun", "Tampering"} <= written
+    assert written <= trusted.GRADER_LABELS, sorted(written - trusted.GRADER_LABELS)

@@ -69,6 +69,7 @@ from nbformat.notebooknode import NotebookNode
 from nbgrader.preprocessors import Execute
 from traitlets import Bool, Dict, Integer, Unicode
 
+from .lint import is_test_cell
 from .sandbox import BASE_UID, Limits, choose_mode, python_binds
 
 if TYPE_CHECKING:
@@ -197,11 +198,6 @@ def _error(ename: str, evalue: str) -> NotebookNode:
     return NotebookNode(
         output_type="error", ename=ename, evalue=evalue, traceback=[f"{ename}: {evalue}"]
     )
-
-
-def is_test_cell(cell: NotebookNode) -> bool:
-    meta = cell.metadata.get("nbgrader", {})
-    return bool(meta.get("grade")) and not meta.get("solution")
 
 
 def _cell_name(cell: NotebookNode, index: int) -> str:

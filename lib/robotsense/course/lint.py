@@ -473,7 +473,7 @@ def graded_names(cells: Sequence[Any]) -> set[str]:
     for cell in cells:
         if not isinstance(cell, dict) or cell.get("cell_type") != "code":
             continue
-        if not _is_test(cell):
+        if not is_test_cell(cell):
             continue
         try:
             tree = ast.parse(_python_of(_source(cell)))
@@ -940,7 +940,8 @@ def _checked(cell: Any) -> bool:
     return not (meta.get("grade") or meta.get("locked"))
 
 
-def _is_test(cell: Any) -> bool:
+def is_test_cell(cell: Any) -> bool:
+    """Whether ``cell`` (a dict or a NotebookNode) is a test cell: graded, not a solution."""
     meta = cell.get("metadata", {}).get("nbgrader", {})
     return isinstance(meta, dict) and bool(meta.get("grade")) and not meta.get("solution")
 
@@ -977,7 +978,7 @@ def lint_cells(cells: Sequence[Any], release_sources: Iterable[str] = ()) -> lis
     # cells run in the trusted process: what they import is not in the kernel).
     graded = graded_names(cells)
     library = _Library(answers=_library_answers(graded), graded=graded)
-    trees = {index: _parse(_source(cell)) for index, cell in code if not _is_test(cell)}
+    trees = {index: _parse(_source(cell)) for index, cell in code if not is_test_cell(cell)}
     for index, cell in code:
         parsed = trees.get(index)
         if isinstance(parsed, ast.AST):  # an unreadable cell binds nothing

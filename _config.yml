@@ -31,6 +31,8 @@ exclude_patterns:
   - tests/**
   - scripts
   - scripts/**
+  - docs
+  - docs/**
   - README.md
   - CONTRIBUTING.md
   - LICENSE.md

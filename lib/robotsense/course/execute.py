@@ -756,78 +756,95 @@ class GuardedExecute(Execute):
             if self._dead is not None:
                 return cell, resources
         else:
-            if not test:
-                self._student_sources.append(cell.source)
-            try:
-                # test cells stay out of IPython's history (In, _ih): a later cell cannot
-                # print them
-                with _timed("student cells" if not test else "test cells (kernel)"):
-                    cell = self.execute_cell(cell, index, store_history=not test)
-            except DeadKernelError:
-                why = self._death_reason()
-                cell.outputs.append(
-                    _error("KernelDied", f"the kernel died while running this cell ({why})")
-                )
-                self._dead = f"the kernel died earlier, in {_cell_name(cell, index)} ({why})"
+            cell, ran = self._run_in_kernel(cell, index, test)
+            if not ran:
                 return cell, resources
-            except CellTimeoutError:  # over the limit, and it did not stop when interrupted
-                cell.outputs = [o for o in cell.outputs if o.get("ename") != "CellTimeoutError"]
-                why = self._restart(skip_last=not test)
-                after = (
-                    "a new kernel ran the student's other cells again for the next cells"
-                    if why is None
-                    else f"the kernel was stopped (no new kernel: {why})"
+            self._tidy_outputs(cell, test)
+        self._probe_after(cell, index, test)
+        return cell, resources
+
+    def _run_in_kernel(self, cell: NotebookNode, index: int, test: bool):
+        """Run ``cell`` in the student's kernel: ``(cell, True)``, or ``(cell, False)``
+        when the kernel died or was stopped (the cell's outputs say so)."""
+        if not test:
+            self._student_sources.append(cell.source)
+        try:
+            # test cells stay out of IPython's history (In, _ih): a later cell cannot
+            # print them
+            with _timed("student cells" if not test else "test cells (kernel)"):
+                cell = self.execute_cell(cell, index, store_history=not test)
+        except DeadKernelError:
+            why = self._death_reason()
+            cell.outputs.append(
+                _error("KernelDied", f"the kernel died while running this cell ({why})")
+            )
+            self._dead = f"the kernel died earlier, in {_cell_name(cell, index)} ({why})"
+            return cell, False
+        except CellTimeoutError:  # over the limit, and it did not stop when interrupted
+            cell.outputs = [o for o in cell.outputs if o.get("ename") != "CellTimeoutError"]
+            refused = self._restart(skip_last=not test)
+            after = (
+                "a new kernel ran the student's other cells again for the next cells"
+                if refused is None
+                else f"the kernel was stopped (no new kernel: {refused})"
+            )
+            cell.outputs.append(
+                _error(
+                    "CellTimeout",
+                    f"this cell ran longer than {self.timeout} s and did not stop when "
+                    f"interrupted; {after}",
                 )
-                cell.outputs.append(
-                    _error(
-                        "CellTimeout",
-                        f"this cell ran longer than {self.timeout} s and did not stop when "
-                        f"interrupted; {after}",
-                    )
+            )
+            if refused is not None:
+                self._dead = f"the kernel was stopped in {_cell_name(cell, index)} (time limit)"
+            return cell, False
+        return cell, True
+
+    def _tidy_outputs(self, cell: NotebookNode, test: bool) -> None:
+        """A kernel-run cell's outputs as nbgrader must read them: no value in a test cell,
+        errors first, a line where output was cut, the grader's own timeout error."""
+        if test:
+            # nbgrader gives partial credit for a test cell's value and stops reading at
+            # it, even before an error; the course's checkers return nothing, so a value
+            # in a test cell can only come from a student's hook: drop it, errors first
+            outs = [o for o in cell.outputs if o.get("output_type") != "execute_result"]
+            cell.outputs = [o for o in outs if o.get("output_type") == "error"] + [
+                o for o in outs if o.get("output_type") != "error"
+            ]
+        if self._cut or self._nb_cut:
+            what = (
+                f"this cell sent more than {self._limits.output_bytes} bytes of output"
+                if self._cut
+                else f"this notebook sent more than {self.notebook_output_bytes} bytes "
+                "of output in all"
+            )
+            cell.outputs.append(
+                NotebookNode(
+                    output_type="stream",
+                    name="stdout",
+                    text=f"\n[course] output cut: {what}\n",
                 )
-                if why is not None:
-                    self._dead = f"the kernel was stopped in {_cell_name(cell, index)} (time limit)"
-                return cell, resources
-            if test:
-                # nbgrader gives partial credit for a test cell's value and stops reading at
-                # it, even before an error; the course's checkers return nothing, so a value
-                # in a test cell can only come from a student's hook: drop it, errors first
-                outs = [o for o in cell.outputs if o.get("output_type") != "execute_result"]
-                cell.outputs = [o for o in outs if o.get("output_type") == "error"] + [
-                    o for o in outs if o.get("output_type") != "error"
-                ]
-            if self._cut or self._nb_cut:
-                what = (
-                    f"this cell sent more than {self._limits.output_bytes} bytes of output"
-                    if self._cut
-                    else f"this notebook sent more than {self.notebook_output_bytes} bytes "
-                    "of output in all"
-                )
-                cell.outputs.append(
-                    NotebookNode(
-                        output_type="stream",
-                        name="stdout",
-                        text=f"\n[course] output cut: {what}\n",
-                    )
-                )
-            if any(o.get("ename") == "CellTimeoutError" for o in cell.outputs):
-                cell.outputs = [o for o in cell.outputs if o.get("ename") != "CellTimeoutError"]
-                cell.outputs.append(
-                    _error(
-                        "CellTimeout", f"this cell ran longer than {self.timeout} s and was stopped"
-                    )
-                )
+            )
+        if any(o.get("ename") == "CellTimeoutError" for o in cell.outputs):
+            cell.outputs = [o for o in cell.outputs if o.get("ename") != "CellTimeoutError"]
+            cell.outputs.append(
+                _error("CellTimeout", f"this cell ran longer than {self.timeout} s and was stopped")
+            )
+
+    def _probe_after(self, cell: NotebookNode, index: int, test: bool) -> None:
+        """The tripwire after a cell: what the student's code replaced (a note, and in the
+        untrusted mode a Tampering error in later test cells), or a kernel gone silent."""
         try:
             with _timed("probe after cells"):
                 digest = self._probe(_DIGEST)
                 changes = [] if digest == self._digest else self._changes(self._probe())
         except DeadKernelError:
             self._dead = f"the kernel died after {_cell_name(cell, index)}"
-            return cell, resources
+            return
         if changes and self._tampered is None:
             if changes == ["the kernel did not answer the probe"]:
                 self._dead = f"the kernel stopped answering after {_cell_name(cell, index)}"
-                return cell, resources
+                return
             more = f" and {len(changes) - 5} more" if len(changes) > 5 else ""
             shown = ", ".join(changes[:5]) + more
             self._tampered = f"{_cell_name(cell, index)} replaced {shown}"
@@ -839,7 +856,6 @@ class GuardedExecute(Execute):
                     "and score 0",
                 )
             )
-        return cell, resources
 
     def _death_reason(self) -> str:
         try:

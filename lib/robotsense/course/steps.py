@@ -18,7 +18,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .autograde import GradeOptions, WorkerError, autograde_each
+from .autograde import Graded, GradeOptions, WorkerError, autograde_each
 from .escape import printable
 from .layout import Course, CourseError, NbgraderResult
 from .wheel import WheelError, build_wheel
@@ -202,28 +202,7 @@ def grade(
     from tqdm import tqdm
 
     options = options or GradeOptions()
-    course.check_assignment(assignment)
-    _require_in_gradebook(course, assignment)
-    if not (course.release_dir / assignment).is_dir():
-        raise CourseError(
-            f"no release of {assignment} in {course.relative(course.release_dir)}/; "
-            f"run `course release {assignment}` first"
-        )
-    submitted = course.submitted_students(assignment)
-    if students:
-        missing = sorted(set(students) - set(submitted))
-        if missing:
-            raise CourseError(
-                f"no submission of {assignment} for {', '.join(missing)} in "
-                f"{course.coursedir.submitted_directory}/"
-            )
-        submitted = sorted(set(students))
-    misnamed = [] if students else course.misnamed_submissions(assignment)
-    if not submitted and not misnamed:
-        raise CourseError(
-            f"no submissions of {assignment} in {course.coursedir.submitted_directory}/; "
-            f"run `course collect PATH --assignment {assignment}` first"
-        )
+    submitted, misnamed = _to_grade(course, assignment, students)
     results = [
         StudentResult(
             name,
@@ -260,22 +239,57 @@ def grade(
             raise StepFailed(
                 "the autograde process could not start:\n  " + "\n  ".join(lines[-15:])
             ) from None
-        student, run = item.student, item.run
         if echo:
-            bar.write(run.log.rstrip("\n"), file=sys.stderr)
-        if run.ok:
-            res = submission_scores(course, assignment, student)
-        else:
-            status = "timeout" if run.timed_out else "failed"
-            res = StudentResult(student, status, reason=_nbgrader_reason(run))
-            # as nbgrader does after a failure: no partial autograded notebook is left
-            shutil.rmtree(course.step_path("autograded", student, assignment), ignore_errors=True)
-        res.log = run.log
-        res.notes = list(item.notes)
-        results.append(res)
+            bar.write(item.run.log.rstrip("\n"), file=sys.stderr)
+        results.append(_result_of(course, assignment, item))
         bar.update(1)
     bar.close()
     return sorted(results, key=lambda r: r.student)
+
+
+def _to_grade(
+    course: Course, assignment: str, students: Sequence[str]
+) -> tuple[list[str], list[str]]:
+    """``(students to grade, folders of submitted/ whose names are not student ids)``, or
+    CourseError naming what is missing (the gradebook entry, the release, submissions)."""
+    course.check_assignment(assignment)
+    _require_in_gradebook(course, assignment)
+    if not (course.release_dir / assignment).is_dir():
+        raise CourseError(
+            f"no release of {assignment} in {course.relative(course.release_dir)}/; "
+            f"run `course release {assignment}` first"
+        )
+    submitted = course.submitted_students(assignment)
+    if students:
+        missing = sorted(set(students) - set(submitted))
+        if missing:
+            raise CourseError(
+                f"no submission of {assignment} for {', '.join(missing)} in "
+                f"{course.coursedir.submitted_directory}/"
+            )
+        submitted = sorted(set(students))
+    misnamed = [] if students else course.misnamed_submissions(assignment)
+    if not submitted and not misnamed:
+        raise CourseError(
+            f"no submissions of {assignment} in {course.coursedir.submitted_directory}/; "
+            f"run `course collect PATH --assignment {assignment}` first"
+        )
+    return submitted, misnamed
+
+
+def _result_of(course: Course, assignment: str, item: Graded) -> StudentResult:
+    """The table's row of one graded student."""
+    student, run = item.student, item.run
+    if run.ok:
+        res = submission_scores(course, assignment, student)
+    else:
+        status = "timeout" if run.timed_out else "failed"
+        res = StudentResult(student, status, reason=_nbgrader_reason(run))
+        # as nbgrader does after a failure: no partial autograded notebook is left
+        shutil.rmtree(course.step_path("autograded", student, assignment), ignore_errors=True)
+    res.log = run.log
+    res.notes = list(item.notes)
+    return res
 
 
 def _num(x: float | None) -> str:

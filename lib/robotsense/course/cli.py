@@ -187,7 +187,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="grade on the Dask scheduler at ADDRESS (tcp://HOST:PORT), on workers started "
         "with `dask worker ADDRESS` in checkouts of the same commit; each worker grades as "
         "many students at a time as it has threads (--jobs is not used); this process "
-        "alone writes the gradebook (README: grading on a cluster)",
+        "alone writes the gradebook (docs/instructors.md: grading on a cluster)",
     )
     p.add_argument(
         "--sandbox",

@@ -41,7 +41,7 @@ written to defeat this very probe (e.g. by forging identities it reports) could 
 With ``trusted`` on, no grade depends on it: what it finds is a note on the hand-in
 (:data:`NOTES`, printed by ``course grade``); with ``trusted`` off (the earlier path, kept
 for comparison) a test cell after a replacement gets the error ``Tampering`` (0 points).
-The README says what the sandbox does and does not protect.
+docs/instructors.md says what the sandbox does and does not protect.
 """
 
 from __future__ import annotations

@@ -25,7 +25,7 @@ place. The source text of the copy is the rewritten one: reading the library's f
 the kernel (by whatever means a static check missed) finds no answer either. In the
 ``bwrap`` sandbox the copy is mounted over the package's own folder, which the kernel then
 cannot see at all; with ``limits`` only, it comes first on the kernel's ``PYTHONPATH``
-(the original files stay readable: that mode is no boundary, see the README).
+(the original files stay readable: that mode is no boundary, see docs/instructors.md).
 """
 
 from __future__ import annotations
@@ -406,7 +406,7 @@ def student_library(graded: Iterable[str], base: Path) -> Path:
 
 
 def describe(graded: Iterable[str]) -> list[str]:
-    """The dotted names withheld for ``graded``, sorted (for the README and the tests)."""
+    """The dotted names withheld for ``graded``, sorted (for the command below and the tests)."""
     return sorted(f"{m}.{n}" for m, n in withheld(graded, package_dir()))
 
 

@@ -901,6 +901,21 @@ class TrustedProcess:
         self.send({"op": "begin"})
         self.recv(time.monotonic() + 60)
 
+    def _call_back(self, request: str, deadline: float, broken: list[str]) -> str:
+        """Relay the student's call of a test's function to the trusted process; its answer
+        (or "" once the link broke, which ``broken`` then records)."""
+        if broken:
+            return ""
+        try:
+            self.send({"op": "callback", "request": request})
+            while True:
+                msg = self.recv(deadline)
+                if msg.get("op") == "callback_result":
+                    return str(msg.get("value", ""))
+        except (TimeoutError, EOFError, OSError, ValueError) as exc:
+            broken.append(type(exc).__name__)
+            return ""
+
     def run_test(
         self,
         source: str,
@@ -935,17 +950,7 @@ class TrustedProcess:
         broken: list[str] = []
 
         def on_callback(request: str) -> str:
-            if broken:
-                return ""
-            try:
-                self.send({"op": "callback", "request": request})
-                while True:
-                    msg = self.recv(deadline + 5)
-                    if msg.get("op") == "callback_result":
-                        return str(msg.get("value", ""))
-            except (TimeoutError, EOFError, OSError, ValueError) as exc:
-                broken.append(type(exc).__name__)
-                return ""
+            return self._call_back(request, deadline + 5, broken)
 
         try:
             while True:
@@ -958,17 +963,13 @@ class TrustedProcess:
                 result = ask_kernel(msg.get("request", ""), deadline, on_callback)
                 if broken:
                     raise TimeoutError
-                if result.get("dead"):
-                    gone = result["dead"]
-                    self.send({"op": "reply", "dead": gone})
-                elif result.get("stuck") or result.get("timeout"):
+                reply = _reply(result, timeout_text)
+                if "dead" in reply:
+                    gone = reply["dead"]
+                elif "timeout" in reply:
                     gone = result.get("stuck")
-                    self.send({"op": "reply", "timeout": True, "timeout_text": timeout_text})
                     deadline = time.monotonic() + 30  # to report the timeout
-                elif "answer" in result:
-                    self.send({"op": "reply", "answer": result["answer"]})
-                else:
-                    self.send({"op": "reply", "error": str(result.get("error", "?"))})
+                self.send(reply)
         except TimeoutError:
             self.stop()
             return [_timeout_output(timeout_text)], gone
@@ -983,6 +984,17 @@ class TrustedProcess:
                     "traceback": [f"GradingError: {text}"],
                 }
             ], gone
+
+
+def _reply(result: dict, timeout_text: str) -> dict:
+    """The message to the trusted process for the kernel's ``result`` of one request."""
+    if result.get("dead"):
+        return {"op": "reply", "dead": result["dead"]}
+    if result.get("stuck") or result.get("timeout"):
+        return {"op": "reply", "timeout": True, "timeout_text": timeout_text}
+    if "answer" in result:
+        return {"op": "reply", "answer": result["answer"]}
+    return {"op": "reply", "error": str(result.get("error", "?"))}
 
 
 def _timeout_output(text: str) -> dict:

@@ -40,6 +40,7 @@ import io
 import json
 import re
 import sys
+from collections.abc import Callable
 from typing import Any, TypeGuard
 
 import numpy as np
@@ -269,81 +270,110 @@ class Decoder:
         if kind is not dict or len(data) != 1:
             raise NotPlainData("a malformed value")
         ((tag, payload),) = data.items()
-        if tag == "t":
-            return tuple(self.decode(v, depth + 1) for v in _list(payload))
-        if tag == "l":
-            return [self.decode(v, depth + 1) for v in _list(payload)]
-        if tag in ("ts", "ls"):
-            pair = _list(payload)
-            if len(pair) != 2 or not isinstance(pair[0], str) or not pair[0].isidentifier():
-                raise NotPlainData("a malformed subclass of tuple or list")
-            base = tuple if tag == "ts" else list
-            stand_in = type(pair[0][:60], (base,), {"__module__": "<the student's kernel>"})
-            return stand_in(self.decode(v, depth + 1) for v in _list(pair[1]))
-        if tag == "d":
-            out = {}
-            for pair in _list(payload):
-                if type(pair) is not list or len(pair) != 2:
-                    raise NotPlainData("a malformed dict")
-                key = self.decode(pair[0], depth + 1)
-                try:
-                    hash(key)
-                except TypeError:
-                    raise NotPlainData("a dict with an unhashable key") from None
-                out[key] = self.decode(pair[1], depth + 1)
-            return out
-        if tag in ("set", "fset"):
-            items = [self.decode(v, depth + 1) for v in _list(payload)]
-            try:
-                return set(items) if tag == "set" else frozenset(items)
-            except TypeError:
-                raise NotPlainData("a set of unhashable values") from None
-        if tag == "c":
-            re, im = _numbers(payload, 2)
-            return complex(re, im)
-        if tag == "b":
-            try:
-                return base64.b64decode(payload, validate=True)
-            except Exception:  # noqa: BLE001
-                raise NotPlainData("malformed bytes") from None
-        if tag == "a":
-            return decode_array(payload)
-        if tag == "s":
-            pair = _list(payload)
-            if len(pair) != 2 or not isinstance(pair[0], str):
-                raise NotPlainData("a malformed numpy scalar")
-            try:
-                dtype = np.dtype(pair[0])
-            except TypeError:
-                raise NotPlainData("a numpy scalar of an unknown dtype") from None
-            if dtype.kind not in "biufc":
-                raise NotPlainData("a numpy scalar of a refused dtype")
-            value = pair[1]
-            if dtype.kind == "c":
-                value = complex(*_numbers(value, 2))
-            elif type(value) not in (bool, int, float):
-                raise NotPlainData("a malformed numpy scalar")
-            try:
-                return dtype.type(value)
-            except (OverflowError, ValueError, TypeError):
-                raise NotPlainData("a numpy scalar out of range") from None
-        if tag == "r":
-            triple = _list(payload)
-            if len(triple) != 3 or not all(isinstance(x, str) for x in triple[:2]):
-                raise NotPlainData("a malformed record")
-            fields = []
-            for pair in _list(triple[2]):
-                if type(pair) is not list or len(pair) != 2 or not isinstance(pair[0], str):
-                    raise NotPlainData("a malformed record field")
-                if not pair[0].isidentifier() or pair[0].startswith("_"):
-                    raise NotPlainData(f"a record field named {pair[0][:40]!r}")
-                fields.append((pair[0], self.decode(pair[1], depth + 1)))
-            if self.records is not None:
-                return self.records(triple[0], triple[1], fields)
-            return Record(triple[0], triple[1], fields)
+        method = _DECODERS.get(tag) if isinstance(tag, str) else None
+        if method is not None:
+            return method(self, tag, payload, depth)
         if tag in ("g", "fn", "ref", "cb") and self.functions is not None:
             return self.functions(tag, payload, self, depth)
-        raise NotPlainData(f"a value tagged {tag[:20]!r}")
+        raise NotPlainData(f"a value tagged {str(tag)[:20]!r}")
+
+    def _sequence(self, tag: str, payload: Any, depth: int) -> Any:
+        items = (self.decode(v, depth + 1) for v in _list(payload))
+        return tuple(items) if tag == "t" else list(items)
+
+    def _subclass(self, tag: str, payload: Any, depth: int) -> Any:
+        pair = _list(payload)
+        if len(pair) != 2 or not isinstance(pair[0], str) or not pair[0].isidentifier():
+            raise NotPlainData("a malformed subclass of tuple or list")
+        base = tuple if tag == "ts" else list
+        stand_in = type(pair[0][:60], (base,), {"__module__": "<the student's kernel>"})
+        return stand_in(self.decode(v, depth + 1) for v in _list(pair[1]))
+
+    def _dict(self, tag: str, payload: Any, depth: int) -> dict:
+        out = {}
+        for pair in _list(payload):
+            if type(pair) is not list or len(pair) != 2:
+                raise NotPlainData("a malformed dict")
+            key = self.decode(pair[0], depth + 1)
+            try:
+                hash(key)
+            except TypeError:
+                raise NotPlainData("a dict with an unhashable key") from None
+            out[key] = self.decode(pair[1], depth + 1)
+        return out
+
+    def _set(self, tag: str, payload: Any, depth: int) -> set | frozenset:
+        items = [self.decode(v, depth + 1) for v in _list(payload)]
+        try:
+            return set(items) if tag == "set" else frozenset(items)
+        except TypeError:
+            raise NotPlainData("a set of unhashable values") from None
+
+    def _complex(self, tag: str, payload: Any, depth: int) -> complex:
+        re, im = _numbers(payload, 2)
+        return complex(re, im)
+
+    def _bytes(self, tag: str, payload: Any, depth: int) -> bytes:
+        try:
+            return base64.b64decode(payload, validate=True)
+        except Exception:  # noqa: BLE001
+            raise NotPlainData("malformed bytes") from None
+
+    def _array(self, tag: str, payload: Any, depth: int) -> np.ndarray:
+        return decode_array(payload)
+
+    def _scalar(self, tag: str, payload: Any, depth: int) -> Any:
+        pair = _list(payload)
+        if len(pair) != 2 or not isinstance(pair[0], str):
+            raise NotPlainData("a malformed numpy scalar")
+        try:
+            dtype = np.dtype(pair[0])
+        except TypeError:
+            raise NotPlainData("a numpy scalar of an unknown dtype") from None
+        if dtype.kind not in "biufc":
+            raise NotPlainData("a numpy scalar of a refused dtype")
+        value = pair[1]
+        if dtype.kind == "c":
+            value = complex(*_numbers(value, 2))
+        elif type(value) not in (bool, int, float):
+            raise NotPlainData("a malformed numpy scalar")
+        try:
+            return dtype.type(value)
+        except (OverflowError, ValueError, TypeError):
+            raise NotPlainData("a numpy scalar out of range") from None
+
+    def _record(self, tag: str, payload: Any, depth: int) -> Any:
+        triple = _list(payload)
+        if len(triple) != 3 or not all(isinstance(x, str) for x in triple[:2]):
+            raise NotPlainData("a malformed record")
+        fields = []
+        for pair in _list(triple[2]):
+            if type(pair) is not list or len(pair) != 2 or not isinstance(pair[0], str):
+                raise NotPlainData("a malformed record field")
+            if not pair[0].isidentifier() or pair[0].startswith("_"):
+                raise NotPlainData(f"a record field named {pair[0][:40]!r}")
+            fields.append((pair[0], self.decode(pair[1], depth + 1)))
+        if self.records is not None:
+            return self.records(triple[0], triple[1], fields)
+        return Record(triple[0], triple[1], fields)
+
+
+#: How :meth:`Decoder.decode` reads each tag of plain data (the functions' tags are the
+#: caller's: ``Decoder.functions``).
+_DECODERS: dict[str, Callable[[Decoder, str, Any, int], Any]] = {
+    "t": Decoder._sequence,
+    "l": Decoder._sequence,
+    "ts": Decoder._subclass,
+    "ls": Decoder._subclass,
+    "d": Decoder._dict,
+    "set": Decoder._set,
+    "fset": Decoder._set,
+    "c": Decoder._complex,
+    "b": Decoder._bytes,
+    "a": Decoder._array,
+    "s": Decoder._scalar,
+    "r": Decoder._record,
+}
 
 
 def _list(payload: Any) -> list:

@@ -522,6 +522,125 @@ def _failed(student: str, notes: list[str], why: str) -> Graded:
     return Graded(student, NbgraderResult(1, f"[course | ERROR] {why}\n"), list(notes))
 
 
+class _Class:
+    """The parent's state of one class graded on the cluster: who is waiting, running, and where."""
+
+    def __init__(self, client: Any, workers: _Workers, setup: Any, expected: Any, run_id: str):
+        self.client, self.workers, self.setup = client, workers, setup
+        self.expected, self.run_id = expected, run_id
+        self.todo: deque[str] = deque()
+        self.attempts: Counter[str] = Counter()
+        self.handins: dict[str, tuple[bytes, list[str]]] = {}
+        self.last: dict[str, str] = {}  # student -> the worker of its last fault
+        self.running: dict[Any, str] = {}  # future -> student
+        self.targets: dict[Any, set[str]] = {}  # future -> the workers it may run on
+
+    def submit(self, student: str) -> None:
+        """Send ``student`` to the accepted workers (not the last that failed it)."""
+        allowed = sorted(self.workers.accepted)
+        if not allowed:  # sent again once a worker is accepted
+            self.todo.appendleft(student)
+            return
+        others = [w for w in allowed if w != self.last.get(student)]
+        self.attempts[student] += 1
+        future = self.client.submit(
+            grade_task,
+            self.setup,
+            self.expected,
+            student,
+            *self.handins[student],
+            key=f"course-grade-{student}-{self.attempts[student]}-{self.run_id}",
+            pure=False,
+            workers=others or allowed,
+            allow_other_workers=False,
+        )
+        self.running[future] = student
+        self.targets[future] = set(others or allowed)
+
+    def requeue_stranded(self) -> None:
+        """Students whose every allowed worker left go back to the queue (to those accepted
+        since)."""
+        alive = set(self.workers.accepted)
+        stranded = [f for f, allowed in self.targets.items() if alive and not allowed & alive]
+        for future in stranded:
+            self.client.cancel([future])
+            self.attempts[self.running[future]] -= 1
+            self.todo.appendleft(self.running.pop(future))
+            del self.targets[future]
+
+    def fill(self, course: Course, assignment: str) -> Iterator[Graded]:
+        """Submit waiting students while workers have room; yield those whose hand-in could
+        not even be read."""
+        while self.todo and self.workers.accepted and len(self.running) < self.workers.capacity():
+            student = self.todo.popleft()
+            if student not in self.handins:
+                try:
+                    self.handins[student] = _handin(course, assignment, student)
+                except Exception as exc:  # noqa: BLE001 - reported for this student only
+                    yield _failed(student, [], f"{type(exc).__name__}: {exc}")
+                    continue
+            self.submit(student)
+
+    def outcome(self, future: Any, course: Course, assignment: str) -> Graded | None:
+        """What a finished future means: the student's result, a failure reported, or None
+        when the student is sent again (a refused worker, a fault under MAX_ATTEMPTS)."""
+        from distributed.scheduler import KilledWorker
+
+        from .autograde import Graded
+
+        student = self.running.pop(future)
+        self.targets.pop(future, None)
+        notes = self.handins[student][1]
+        item: Graded | None = None
+        if future.status == "finished":
+            result = future.result()
+            if "refused" in result:
+                self.workers.refuse(result["worker"], result["refused"])
+                self.attempts[student] -= 1  # not this student's fault
+                self.todo.appendleft(student)
+            elif "fault" in result:
+                self.last[student] = result["worker"]
+                if self.attempts[student] < MAX_ATTEMPTS:
+                    self.submit(student)
+                else:
+                    why = f"grading failed on {self.attempts[student]} workers: "
+                    item = _failed(student, notes, why + result["fault"])
+            else:
+                run = _apply(course, assignment, result)
+                item = Graded(student, run, list(result["notes"]))
+        else:
+            err = future.exception() if future.status == "error" else None
+            if isinstance(err, KilledWorker):
+                why = f"the workers grading this student died twice, not tried again: {err}"
+                item = _failed(student, notes, why)
+            elif self.attempts[student] < MAX_ATTEMPTS:
+                self.submit(student)
+            else:
+                why = f"the task failed on the cluster: {type(err).__name__}: {err}"
+                item = _failed(student, notes, why)
+        future.release()
+        if item is not None:
+            self.handins.pop(student, None)
+        return item
+
+
+def _start(
+    client: Any, course: Course, assignment: str, opts: GradeOptions, run_id: str, say: Any
+) -> tuple[_Workers, Any, Any]:
+    """``(workers, setup, expected)``: the workers checked against this checkout while the
+    scratch gradebook is made (seconds: nbgrader runs alembic), or ClusterError."""
+    expected = identity()
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        making = pool.submit(_setup, course, assignment, opts, run_id)
+        workers = _Workers(client, expected, say)
+        workers.refresh(force=True)
+        setup = making.result()
+    if not workers.accepted:
+        listed = "; ".join(workers.refused.values()) or "the scheduler has no workers"
+        raise ClusterError(f"no worker of {opts.cluster} to grade on: {listed}")
+    return workers, setup, expected
+
+
 def cluster_each(
     course: Course,
     assignment: str,
@@ -536,9 +655,6 @@ def cluster_each(
     :class:`ClusterError` when the scheduler cannot be reached or no worker is accepted.
     """
     from distributed import wait
-    from distributed.scheduler import KilledWorker
-
-    from .autograde import Graded
 
     def stderr(message: str) -> None:
         print(message, file=sys.stderr)
@@ -547,51 +663,15 @@ def cluster_each(
     address = str(opts.cluster)
     client = _connect(address)
     run_id = uuid.uuid4().hex
-    running: dict[Any, str] = {}
+    run: _Class | None = None
     old_failures: int | None = None
     try:
-        expected = identity()
-        # the scratch gradebook (seconds: nbgrader runs alembic) is made while the workers
-        # are checked and import nbgrader
-        with concurrent.futures.ThreadPoolExecutor(1) as pool:
-            making = pool.submit(_setup, course, assignment, opts, run_id)
-            workers = _Workers(client, expected, say)
-            workers.refresh(force=True)
-            setup = making.result()
-        if not workers.accepted:
-            listed = "; ".join(workers.refused.values()) or "the scheduler has no workers"
-            raise ClusterError(f"no worker of {address} to grade on: {listed}")
+        workers, setup, expected = _start(client, course, assignment, opts, run_id, say)
         old_failures = _set_allowed_failures(client, None)
         _set_allowed_failures(client, min(old_failures, ALLOWED_FAILURES))
-        todo = deque(students)
-        attempts: Counter[str] = Counter()
-        handins: dict[str, tuple[bytes, list[str]]] = {}
-        last: dict[str, str] = {}  # student -> the worker of its last fault
-        targets: dict[Any, set[str]] = {}  # future -> the workers it may run on
+        run = _Class(client, workers, setup, expected, run_id)
+        run.todo.extend(students)
         finished, alone_since = 0, None
-
-        def submit(student: str) -> None:
-            """Send ``student`` to the accepted workers (not the last that failed it)."""
-            allowed = sorted(workers.accepted)
-            if not allowed:  # sent again once a worker is accepted
-                todo.appendleft(student)
-                return
-            others = [w for w in allowed if w != last.get(student)]
-            attempts[student] += 1
-            future = client.submit(
-                grade_task,
-                setup,
-                expected,
-                student,
-                *handins[student],
-                key=f"course-grade-{student}-{attempts[student]}-{run_id}",
-                pure=False,
-                workers=others or allowed,
-                allow_other_workers=False,
-            )
-            running[future] = student
-            targets[future] = set(others or allowed)
-
         while finished < len(students):
             workers.refresh()
             if not workers.accepted:
@@ -603,72 +683,29 @@ def cluster_each(
                     )
             else:
                 alone_since = None
-            alive = set(workers.accepted)
-            stranded = [f for f, allowed in targets.items() if alive and not allowed & alive]
-            for future in stranded:  # every worker it may run on left: to those accepted since
-                client.cancel([future])
-                attempts[running[future]] -= 1
-                todo.appendleft(running.pop(future))
-                del targets[future]
-            while todo and workers.accepted and len(running) < workers.capacity():
-                student = todo.popleft()
-                if student not in handins:
-                    try:
-                        handins[student] = _handin(course, assignment, student)
-                    except Exception as exc:  # noqa: BLE001 - reported for this student only
-                        finished += 1
-                        yield _failed(student, [], f"{type(exc).__name__}: {exc}")
-                        continue
-                submit(student)
-            if not running:
+            run.requeue_stranded()
+            for failed in run.fill(course, assignment):
+                finished += 1
+                yield failed
+            if not run.running:
                 time.sleep(POLL_SECONDS)
                 continue
             try:
                 with client.as_current():
                     done, _ = wait(
-                        list(running), timeout=POLL_SECONDS, return_when="FIRST_COMPLETED"
+                        list(run.running), timeout=POLL_SECONDS, return_when="FIRST_COMPLETED"
                     )
             except TimeoutError:
                 continue
             for future in done:
-                student = running.pop(future)
-                targets.pop(future, None)
-                notes = handins[student][1]
-                item: Graded | None = None
-                if future.status == "finished":
-                    result = future.result()
-                    if "refused" in result:
-                        workers.refuse(result["worker"], result["refused"])
-                        attempts[student] -= 1  # not this student's fault
-                        todo.appendleft(student)
-                    elif "fault" in result:
-                        last[student] = result["worker"]
-                        if attempts[student] < MAX_ATTEMPTS:
-                            submit(student)
-                        else:
-                            why = f"grading failed on {attempts[student]} workers: "
-                            item = _failed(student, notes, why + result["fault"])
-                    else:
-                        run = _apply(course, assignment, result)
-                        item = Graded(student, run, list(result["notes"]))
-                else:
-                    err = future.exception() if future.status == "error" else None
-                    if isinstance(err, KilledWorker):
-                        why = f"the workers grading this student died twice, not tried again: {err}"
-                        item = _failed(student, notes, why)
-                    elif attempts[student] < MAX_ATTEMPTS:
-                        submit(student)
-                    else:
-                        why = f"the task failed on the cluster: {type(err).__name__}: {err}"
-                        item = _failed(student, notes, why)
-                future.release()
+                item = run.outcome(future, course, assignment)
                 if item is not None:
-                    handins.pop(student, None)
                     finished += 1
                     yield item
     finally:
         with contextlib.suppress(Exception):
-            client.cancel(list(running))
+            if run is not None:
+                client.cancel(list(run.running))
         with contextlib.suppress(Exception):
             if old_failures is not None:
                 _set_allowed_failures(client, old_failures)

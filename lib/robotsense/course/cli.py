@@ -10,6 +10,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from .. import __version__
 from . import collect as collect_mod
@@ -77,6 +78,37 @@ def _common() -> argparse.ArgumentParser:
     return common
 
 
+GRADE_HELP = (
+    "Autograde every submission with nbgrader's autograde (force: re-grading gives\n"
+    "the same result) and print a table per student: score, maximum, the failing\n"
+    "test cells and what the grader had to repair, then how many students failed\n"
+    "each test cell. submitted/ is only read: each hand-in is copied into a scratch\n"
+    "course and repaired there (not a notebook, renamed, reordered, duplicated cells:\n"
+    "see the notes). Its code runs in a sandboxed kernel (bubblewrap: no network, a\n"
+    "private folder, limits on memory, processes, CPU time and output), with a copy of\n"
+    "the library in which the answers to the graded tasks are withheld; the test cells\n"
+    "run outside it, in a trusted process. A notebook the static check refuses scores\n"
+    "0 (TAMPERING). A cell over --cell-timeout is stopped and the next cells run; a\n"
+    "kernel that dies costs only the cells not yet run. A student over --timeout is\n"
+    "reported as NOT GRADED and the others go on; the exit status is 0 whenever\n"
+    "grading ran.\n"
+    "With --jobs N, N students are graded at a time; this process alone writes the\n"
+    "gradebook, one student at a time.\n"
+)
+
+FEEDBACK_HELP = (
+    "Generate HTML feedback from the autograded submissions (nbgrader\n"
+    "generate_feedback --force) into feedback/<student>/<assignment>/ and list the files.\n"
+    "Each student is done by a process of its own with a memory limit; a student whose\n"
+    "feedback fails is listed with the reason and the others get theirs (exit status 1\n"
+    "only when no page could be written). Scripts, event handlers and javascript: URLs\n"
+    "from the notebooks are removed from every page.\n"
+    "The code of hidden tests (### BEGIN HIDDEN TESTS ... ### END HIDDEN TESTS) is left\n"
+    "out: those cells show their remaining code and, for a failure, the last line of\n"
+    "the error (the checker's message), not the traceback."
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
     # separate instances: set_defaults below must not reach the subcommands' copies
     common = _common()
@@ -91,8 +123,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"course {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    raw = argparse.RawDescriptionHelpFormatter
+    for add in (_add_release, _add_collect, _add_grade, _add_feedback, _add_export):
+        add(sub, common)
+    return parser
 
+
+def _add_release(sub: Any, common: argparse.ArgumentParser) -> None:
+    raw = argparse.RawDescriptionHelpFormatter
     p = sub.add_parser(
         "release",
         parents=[common],
@@ -108,6 +145,9 @@ def build_parser() -> argparse.ArgumentParser:
         "assignments", nargs="*", metavar="ASSIGNMENT", help="default: every source assignment"
     )
 
+
+def _add_collect(sub: Any, common: argparse.ArgumentParser) -> None:
+    raw = argparse.RawDescriptionHelpFormatter
     p = sub.add_parser(
         "collect",
         parents=[common],
@@ -123,27 +163,16 @@ def build_parser() -> argparse.ArgumentParser:
         "--dry-run", action="store_true", help="only show what would be collected and skipped"
     )
 
+
+def _add_grade(sub: Any, common: argparse.ArgumentParser) -> None:
+    raw = argparse.RawDescriptionHelpFormatter
     grade_defaults = GradeOptions()  # one place for the defaults: the dataclass's fields
     p = sub.add_parser(
         "grade",
         parents=[common],
         formatter_class=raw,
         help="autograde every submission and print a summary",
-        description=(
-            "Autograde every submission with nbgrader's autograde (force: re-grading gives\n"
-            "the same result) and print a table per student: score, maximum, the failing\n"
-            "test cells and what the grader had to repair, then how many students failed\n"
-            "each test cell. submitted/ is only read: each hand-in is copied into a scratch\n"
-            "course and repaired there (not a notebook, renamed, reordered, duplicated cells:\n"
-            "see the notes). Its code runs in a sandboxed kernel (bubblewrap: no network, a\n"
-            "private folder, limits on memory, processes, CPU time and output). A cell over\n"
-            "--cell-timeout is stopped and the next cells run; a kernel that dies costs only\n"
-            "the cells not yet run; a test cell that runs after the notebook replaced numpy,\n"
-            "robotsense or builtins functions scores 0. A student over --timeout is reported\n"
-            "as NOT GRADED and the others go on; the exit status is 0 whenever grading ran.\n"
-            "With --jobs N, N students are graded at a time; this process alone writes the\n"
-            "gradebook, one student at a time.\n"
-        ),
+        description=GRADE_HELP,
     )
     p.add_argument(
         "assignment",
@@ -198,22 +227,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 
+
+def _add_feedback(sub: Any, common: argparse.ArgumentParser) -> None:
+    raw = argparse.RawDescriptionHelpFormatter
     p = sub.add_parser(
         "feedback",
         parents=[common],
         formatter_class=raw,
         help="write HTML feedback per student into feedback/",
-        description=(
-            "Generate HTML feedback from the autograded submissions (nbgrader\n"
-            "generate_feedback --force) into feedback/<student>/<assignment>/ and list the files.\n"
-            "Each student is done by a process of its own with a memory limit; a student whose\n"
-            "feedback fails is listed with the reason and the others get theirs (exit status 1\n"
-            "only when no page could be written). Scripts, event handlers and javascript: URLs\n"
-            "from the notebooks are removed from every page.\n"
-            "The code of hidden tests (### BEGIN HIDDEN TESTS ... ### END HIDDEN TESTS) is left\n"
-            "out: those cells show their remaining code and, for a failure, the last line of\n"
-            "the error (the checker's message), not the traceback."
-        ),
+        description=FEEDBACK_HELP,
     )
     p.add_argument(
         "assignment",
@@ -234,6 +256,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="keep the hidden tests' code in the feedback (by default only their messages)",
     )
 
+
+def _add_export(sub: Any, common: argparse.ArgumentParser) -> None:
+    raw = argparse.RawDescriptionHelpFormatter
     p = sub.add_parser(
         "export",
         parents=[common],
@@ -243,7 +268,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("csv", metavar="CSV", help="output file, or - for standard output")
     p.add_argument("--assignment", "-a", metavar="A", help="only this assignment")
-    return parser
 
 
 def _shown(exc: Exception) -> str:

@@ -397,6 +397,34 @@ def _with_type(cell, kind: str):
     return new
 
 
+def _as_released(
+    cell: nbformat.NotebookNode, original: nbformat.NotebookNode, gid: str, shown: str, log: Intake
+) -> nbformat.NotebookNode:
+    """The hand-in's graded ``cell`` with the release's nbgrader metadata and cell type
+    (a note says what was changed)."""
+    wanted = json.loads(json.dumps(original.metadata["nbgrader"]))
+    handed = cell.metadata.get("nbgrader", {})
+    changed = sorted(k for k in set(wanted) | set(handed) if handed.get(k) != wanted.get(k))
+    if changed and set(handed) <= {"grade_id"}:
+        log.note(
+            f"{shown}: the nbgrader metadata of {gid!r} was missing or unreadable (nested "
+            "too deeply); the release's is used"
+        )
+    elif changed:
+        keys = _listing([printable(k, 30) for k in changed])
+        log.note(
+            f"{shown}: the nbgrader metadata of {gid!r} was changed ({keys}); the release's is used"
+        )
+    cell.metadata["nbgrader"] = wanted
+    if cell.cell_type != original.cell_type:
+        log.note(
+            f"{shown}: cell {gid!r} was turned into a {cell.cell_type} cell; it is a "
+            f"{original.cell_type} cell again"
+        )
+        cell = _with_type(cell, original.cell_type)
+    return cell
+
+
 def restructure(nb, release, name: str, log: Intake) -> nbformat.NotebookNode:
     """Put graded cells in the release's order, one per grade id, with the release's nbgrader
     metadata and cell type; the release kernelspec."""
@@ -432,28 +460,7 @@ def restructure(nb, release, name: str, log: Intake) -> nbformat.NotebookNode:
                     )
             current.append(cell)
             continue
-        original = release_cells[gid]
-        wanted = json.loads(json.dumps(original.metadata["nbgrader"]))
-        handed = cell.metadata.get("nbgrader", {})
-        changed = sorted(k for k in set(wanted) | set(handed) if handed.get(k) != wanted.get(k))
-        if changed and set(handed) <= {"grade_id"}:
-            log.note(
-                f"{shown}: the nbgrader metadata of {gid!r} was missing or unreadable (nested "
-                "too deeply); the release's is used"
-            )
-        elif changed:
-            keys = _listing([printable(k, 30) for k in changed])
-            log.note(
-                f"{shown}: the nbgrader metadata of {gid!r} was changed ({keys}); "
-                "the release's is used"
-            )
-        cell.metadata["nbgrader"] = wanted
-        if cell.cell_type != original.cell_type:
-            log.note(
-                f"{shown}: cell {gid!r} was turned into a {cell.cell_type} cell; it is a "
-                f"{original.cell_type} cell again"
-            )
-            cell = _with_type(cell, original.cell_type)
+        cell = _as_released(cell, release_cells[gid], gid, shown, log)
         groups[gid] = current = [cell]
         seen_order.append(gid)
     present = [g for g in order if g in groups]

@@ -516,3 +516,22 @@ def test_every_error_name_the_grader_writes_is_a_grader_label():
                             written.add(value.value)
     assert {"CellTimeout", "KernelDied", "NotRun", "Tampering"} <= written
     assert written <= trusted.GRADER_LABELS, sorted(written - trusted.GRADER_LABELS)
+
+
+def test_a_library_function_a_test_passes_is_called_back_where_the_kernel_withholds_it(
+    monkeypatch,
+):
+    """A test may hand a graded task's reference to the student's function (mle_numeric
+    gets neg_log_likelihood_gaussian): where the kernel's copy withholds it, the kernel gets
+    a stand-in that calls the trusted process's real one; elsewhere the kernel's own."""
+    from robotsense import sensors
+
+    arguments = driver._Arguments()
+    payload = ["robotsense.sensors:tof_time", 3]
+    own = arguments.functions("fn", payload, wire.Decoder(), 0)
+    assert own is sensors.tof_time
+    monkeypatch.setattr(sensors.tof_time, "__withheld__", True, raising=False)
+    stand_in = arguments.functions("fn", payload, wire.Decoder(), 0)
+    assert stand_in.__name__ == "test_function_3"
+    with pytest.raises(wire.NotPlainData, match="malformed"):
+        arguments.functions("fn", "robotsense.sensors:tof_time", wire.Decoder(), 0)

@@ -104,8 +104,12 @@ class _Arguments:
             gen = np.random.Generator(bitgen)
             self.generators[items[0]] = gen
             return gen
-        if tag == "fn":
-            return wire.resolve_library_function(payload)
+        if tag == "fn":  # [module:qualname, call-back number]
+            pair = wire._list(payload)
+            if len(pair) != 2 or type(pair[1]) is not int:
+                raise wire.NotPlainData("a malformed library function")
+            func = wire.resolve_library_function(pair[0])
+            return _stand_in(pair[1]) if getattr(func, "__withheld__", False) else func
         if tag == "ref":
             if not isinstance(payload, str) or payload not in _user_ns():
                 raise wire.NotPlainData("a function the notebook does not define")

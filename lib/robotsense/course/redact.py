@@ -14,8 +14,9 @@ names*, :func:`.lint.graded_names`), nothing of the answer is left:
   the private function of another module whose result a graded function returns
   (``wrap_angle`` returns ``_se2.wrap(...)``); helpers shared across modules are otherwise
   kept, since other library functions a student may call need them, and so are the
-  functions a class uses (checks of a parameter class's fields): the classes and scalar
-  constants of every module stay;
+  functions a class uses, directly or not (checks of a parameter class's fields): the
+  public classes and scalar constants of every module stay, and its private classes unless
+  a public one uses them;
 - the tables (mappings, sequences, arrays, dataclass instances) of the modules holding a
   graded function, and the private tables the withheld functions read, become values on
   which every operation raises :class:`Withheld`.
@@ -240,6 +241,27 @@ def _returned(index: _Index, definition: _Definition) -> list[_Definition]:
     return found
 
 
+def _used_by_classes(index: _Index) -> set[tuple[str, str]]:
+    """``(module, name)`` of every function a class uses, directly or through other
+    functions (the checks of a parameter class's fields: free cells build those)."""
+    found: set[tuple[str, str]] = set()
+    todo = [
+        ref
+        for module in index.modules.values()
+        for definition in module.defs.values()
+        if definition.kind == "class"
+        for ref in definition.refs
+    ]
+    while todo:
+        used = index.resolve(todo.pop())
+        if used is None or (used.module, used.name) in found:
+            continue
+        found.add((used.module, used.name))
+        if used.kind == "function":
+            todo.extend(used.refs)
+    return found
+
+
 def withheld(graded: Iterable[str], package_dir: Path) -> set[tuple[str, str]]:
     """``(module, name)`` of every definition the kernel's library withholds for tasks
     whose graded names are ``graded`` (see the module's docstring for the rules)."""
@@ -256,13 +278,7 @@ def withheld(graded: Iterable[str], package_dir: Path) -> set[tuple[str, str]]:
                 if definition.name in graded:
                     hosts.add(module.name)
     graded_defs = list(todo)
-    in_classes = {
-        ref
-        for module in index.modules.values()
-        for definition in module.defs.values()
-        if definition.kind == "class"
-        for ref in definition.refs
-    }
+    in_classes = _used_by_classes(index)
 
     def used_by_class(used: _Definition) -> bool:
         return (used.module, used.name) in in_classes
@@ -274,6 +290,9 @@ def withheld(graded: Iterable[str], package_dir: Path) -> set[tuple[str, str]]:
                     found.add((host, definition.name))
             elif definition.kind == "function" and not used_by_class(definition):
                 todo.append(definition)
+            elif definition.kind == "class" and definition.name.startswith("_"):
+                if not used_by_class(definition):  # a private class computes, it holds nothing
+                    found.add((host, definition.name))
     for definition in graded_defs:  # a graded function that returns another's result
         todo.extend(_returned(index, definition))
     while todo:
@@ -307,6 +326,8 @@ def _stub_function(node: ast.FunctionDef | ast.AsyncFunctionDef, shown: str) -> 
     lines.append(
         f'    raise __import__("robotsense._withheld", fromlist=["Withheld"]).Withheld({shown!r})'
     )
+    lines.append("")
+    lines.append(f"{node.name}.__withheld__ = True  # a test that passes it is called back")
     return "\n".join(lines)
 
 
@@ -326,6 +347,10 @@ def rewrite(source: str, module: str, names: set[str]) -> str:
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.name in names:
             first = min([node.lineno, *(d.lineno for d in node.decorator_list)])
             spans.append((first, node.end_lineno, _stub_function(node, f"{module}.{node.name}")))
+        elif isinstance(node, ast.ClassDef) and node.name in names:
+            first = min([node.lineno, *(d.lineno for d in node.decorator_list)])
+            stub = _stub_value(node.name, f"{module}.{node.name}")
+            spans.append((first, node.end_lineno, stub))
         elif isinstance(node, (ast.Assign, ast.AnnAssign)):
             targets = node.targets if isinstance(node, ast.Assign) else [node.target]
             if len(targets) == 1 and isinstance(targets[0], ast.Name):

@@ -22,9 +22,11 @@ dataclass object                ``{"r": [module, qualname, [[field, value], ...]
                                 :class:`Record` on the trusted side; the library's own
                                 dataclasses are rebuilt as themselves in the kernel
 numpy.random.Generator          ``{"g": [id, bit generator name, state]}`` (arguments only)
-a function (arguments only)     ``{"fn": "module:qualname"}`` for the library's functions,
-                                ``{"ref": name}`` for the student's, ``{"cb": id}`` for a
-                                test's own (called back in the trusted process)
+a function (arguments only)     ``{"fn": ["module:qualname", id]}`` for the library's
+                                functions (called back as ``id`` where the kernel's copy
+                                withholds it), ``{"ref": name}`` for the student's,
+                                ``{"cb": id}`` for a test's own (called back in the
+                                trusted process)
 ==============================  ============================================================
 
 Anything else raises :class:`NotPlainData`. A message is at most :data:`MAX_BYTES` long.

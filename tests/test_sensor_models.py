@@ -812,6 +812,43 @@ def test_every_bad_input_raises_value_error_naming_the_argument(call, message):
         call()
 
 
+@pytest.mark.parametrize(
+    ("call", "message"),
+    [
+        (
+            lambda: beam_range_finder_model(
+                np.ones((3, 2)), np.zeros((4, 3)), GRID, PARAMS, [0, 1]
+            ),
+            "scan and pose must have broadcasting leading shapes (got (3,) and (4,))",
+        ),
+        (
+            lambda: landmark_detection_model_identity(
+                np.zeros((2, 3)), np.zeros((3, 3)), LANDMARKS, 0.1, 0.1, 0.9, 0.1, 5
+            ),
+            "z and x must have broadcasting leading shapes (got (2,) and (3,))",
+        ),
+        (
+            lambda: BeamParams(10.0, 0.1, 0.0, 1.0, 0.0, 0.0, 0.0),
+            "lambda_short must be > 0 (got 0.0)",
+        ),
+        (
+            lambda: BeamParams(10.0, 0.1, 1.0, 1.5, -0.5, 0.0, 0.0),
+            "w_short must be >= 0 (got -0.5)",
+        ),
+        (lambda: LikelihoodFieldParams(10.0, -2), "sigma_hit must be > 0 (got -2.0)"),
+        (lambda: LikelihoodFieldParams(10.0, 0.1, 0.5, -1), "w_rand must be >= 0 (got -1.0)"),
+        (
+            lambda: scan_match([1.0], [1.0], [0], [0, 0, 0], z_max=-3),
+            "z_max must be > 0 (got -3.0)",
+        ),
+    ],
+)
+def test_shared_checks_keep_every_callers_whole_message(call, message):
+    with pytest.raises(ValueError) as info:
+        call()
+    assert str(info.value) == message
+
+
 # --------------------------------------------------------------------------- issue 14 additions
 DENSITY = BeamParams(z_max=10.0, sigma_hit=0.2, lambda_short=0.5, w_hit=0.7, w_short=0.1,
                      w_max=0.05, w_rand=0.15, max_form="density", z_small=0.05)  # fmt: skip

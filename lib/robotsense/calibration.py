@@ -53,6 +53,19 @@ def _same_shape(x: np.ndarray, y: np.ndarray, xname: str, yname: str) -> None:
         )
 
 
+def _fit_points(
+    x: np.ndarray, y: ArrayLike, xname: str, yname: str, what: str
+) -> tuple[np.ndarray, np.ndarray]:
+    """Calibration pairs ``(x, y)`` of one shape, flattened: >= 2 of them, >= 2 distinct x."""
+    y_arr = as_array(y, yname)
+    _same_shape(x, y_arr, xname, yname)
+    require_size(x, xname, 2)
+    x, y_arr = x.ravel(), y_arr.ravel()
+    if np.unique(x).size < 2:
+        raise ValueError(f"{xname} must hold at least 2 distinct {what}")
+    return x, y_arr
+
+
 def _lstsq(columns: list[np.ndarray], y: np.ndarray) -> np.ndarray:
     design = np.column_stack(columns)
     coef, *_ = np.linalg.lstsq(design, y, rcond=None)
@@ -110,13 +123,7 @@ def fit_infrared(d: ArrayLike, reading: ArrayLike) -> InfraredFit:
     Chapter 2 of the book, "Calibrating an infrared proximity sensor" ("The model" and
     "Step 3: the fit").
     """
-    d_arr = require_positive(d, "d")
-    r = as_array(reading, "reading")
-    _same_shape(d_arr, r, "d", "reading")
-    require_size(d_arr, "d", 2)
-    d_arr, r = d_arr.ravel(), r.ravel()
-    if np.unique(d_arr).size < 2:
-        raise ValueError("d must hold at least 2 distinct distances")
+    d_arr, r = _fit_points(require_positive(d, "d"), reading, "d", "reading", "distances")
     a, c = _lstsq([1.0 / d_arr**2, np.ones_like(d_arr)], r)
     return InfraredFit(float(a), float(c))
 
@@ -247,6 +254,21 @@ def usable_range(
     and ultrasound sensors over their operating range); the error propagation of the
     inverted model is in the book's chapter 2, "Why the error grows with distance".
     """
+    d_arr, r = _usable_range_data(d, readings)
+    a, c = _usable_range_fit(fit)
+    tol = float(require_positive(max_error, "max_error"))
+    excess = r - c
+    with np.errstate(divide="ignore"):
+        est = np.where(excess > 0, np.sqrt(a / np.where(excess > 0, excess, 1.0)), np.inf)
+    error = np.sqrt(np.mean((est - d_arr[:, None]) ** 2, axis=1))
+    best_start, best_len = _longest_run(error <= tol)
+    if best_len == 0:
+        return math.nan, math.nan
+    return float(d_arr[best_start]), float(d_arr[best_start + best_len - 1])
+
+
+def _usable_range_data(d: ArrayLike, readings: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """``d`` (m,) > 0 and strictly increasing, ``readings`` (m, n) with n >= 1."""
     d_arr = require_positive(d, "d")
     if d_arr.ndim != 1 or d_arr.size == 0:
         raise ValueError(f"d must be a non-empty 1-D array (got shape {d_arr.shape})")
@@ -255,6 +277,11 @@ def usable_range(
     r = as_array(readings, "readings")
     if r.ndim != 2 or r.shape[0] != d_arr.size or r.shape[1] < 1:
         raise ValueError(f"readings must have shape ({d_arr.size}, n) with n >= 1 (got {r.shape})")
+    return d_arr, r
+
+
+def _usable_range_fit(fit: InfraredFit | tuple[float, float]) -> tuple[float, float]:
+    """``(a, c)`` of an :class:`InfraredFit` or of a pair, with ``a > 0``."""
     if isinstance(fit, InfraredFit):
         a, c = _check_fit(fit)
     else:
@@ -264,23 +291,20 @@ def usable_range(
             raise ValueError(f"fit must be the pair (a, c) (got {fit!r})") from None
     if not a > 0:
         raise ValueError(f"fit: a must be > 0 to invert the model (got {a})")
-    tol = float(require_positive(max_error, "max_error"))
-    excess = r - c
-    with np.errstate(divide="ignore"):
-        est = np.where(excess > 0, np.sqrt(a / np.where(excess > 0, excess, 1.0)), np.inf)
-    error = np.sqrt(np.mean((est - d_arr[:, None]) ** 2, axis=1))
-    usable = error <= tol
+    return a, c
+
+
+def _longest_run(flags: np.ndarray) -> tuple[int, int]:
+    """``(start, length)`` of the first longest run of True in a 1-D boolean array."""
     best_start, best_len, start = -1, 0, None
-    for i, ok in enumerate([*usable.tolist(), False]):
+    for i, ok in enumerate([*flags.tolist(), False]):
         if ok and start is None:
             start = i
         elif not ok and start is not None:
             if i - start > best_len:
                 best_start, best_len = start, i - start
             start = None
-    if best_len == 0:
-        return math.nan, math.nan
-    return float(d_arr[best_start]), float(d_arr[best_start + best_len - 1])
+    return best_start, best_len
 
 
 # --------------------------------------------------------------------------- range model
@@ -433,13 +457,7 @@ def fit_sonar(tof: ArrayLike, d_true: ArrayLike) -> SonarFit:
     ----------
     Chapter 2 of the book, "Calibrating a sonar".
     """
-    t = require_nonnegative(tof, "tof")
-    d_arr = as_array(d_true, "d_true")
-    _same_shape(t, d_arr, "tof", "d_true")
-    require_size(t, "tof", 2)
-    t, d_arr = t.ravel(), d_arr.ravel()
-    if np.unique(t).size < 2:
-        raise ValueError("tof must hold at least 2 distinct times")
+    t, d_arr = _fit_points(require_nonnegative(tof, "tof"), d_true, "tof", "d_true", "times")
     half_speed, offset = _lstsq([t, np.ones_like(t)], d_arr)
     return SonarFit(speed=float(2.0 * half_speed), offset=float(offset))
 

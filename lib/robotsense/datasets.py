@@ -218,126 +218,149 @@ class _Line:
         return value
 
 
-def _parse(lines: Iterable[str], source: str) -> PoseGraphLog:
-    vertex_ids: list[int] = []
-    vertex_poses: list[list[float]] = []
-    vertex_lines: list[int] = []
-    edge_ids: list[tuple[int, int]] = []
-    edge_values: list[list[float]] = []
-    edge_lines: list[int] = []
-    scan_ranges: list[list[float]] = []
-    scan_values: list[list[float]] = []  # laser pose, robot pose, timestamp
-    scan_vertex: list[int] = []
-    scan_header: tuple[float, ...] | None = None
+class _Records:
+    """The records of a g2o file as read so far, line by line (see :func:`_parse`)."""
 
-    for number, raw in enumerate(lines, start=1):
-        tokens = raw.split()
-        if not tokens or tokens[0].startswith("#"):
-            continue
-        tag = tokens[0]
-        line = _Line(source, number, tag)
+    def __init__(self) -> None:
+        self.vertex_ids: list[int] = []
+        self.vertex_poses: list[list[float]] = []
+        self.vertex_lines: list[int] = []
+        self.edge_ids: list[tuple[int, int]] = []
+        self.edge_values: list[list[float]] = []
+        self.edge_lines: list[int] = []
+        self.scan_ranges: list[list[float]] = []
+        self.scan_values: list[list[float]] = []  # laser pose, robot pose, timestamp
+        self.scan_vertex: list[int] = []
+        self.scan_header: tuple[float, ...] | None = None
+
+    def add_vertex(self, line: _Line, tokens: list[str]) -> None:
         n_fields = len(tokens) - 1
-        if tag == "VERTEX_SE2":
-            if n_fields != _VERTEX_FIELDS:
-                raise line.error(f"needs {_VERTEX_FIELDS} fields: id x y theta (got {n_fields})")
-            vertex_ids.append(line.integer(tokens[1], 1, "id"))
-            vertex_poses.append(line.floats(tokens[2:5], 2))
-            vertex_lines.append(number)
-        elif tag == "EDGE_SE2":
-            if n_fields != _EDGE_FIELDS:
-                raise line.error(
-                    f"needs {_EDGE_FIELDS} fields: i j dx dy dtheta I11 I12 I13 I22 I23 I33 "
-                    f"(got {n_fields})"
-                )
-            i = line.integer(tokens[1], 1, "i")
-            j = line.integer(tokens[2], 2, "j")
-            if i == j:
-                raise line.error(f"connects vertex {i} with itself")
-            edge_ids.append((i, j))
-            edge_values.append(line.floats(tokens[3:12], 3))
-            edge_lines.append(number)
-        elif tag == "ROBOTLASER1":
-            if not vertex_ids:
-                raise line.error(
-                    "comes before any VERTEX_SE2 (a scan belongs to the pose before it)"
-                )
-            if n_fields < 9:
-                raise line.error(f"is truncated ({n_fields} fields)")
-            header = line.floats(tokens[2:7], 2)  # start, fov, resolution, max range, accuracy
-            n = line.integer(tokens[8], 8, "number of readings")
-            if n_fields < 9 + n:
-                raise line.error(f"announces {n} readings but has only {n_fields - 9} more fields")
-            m = line.integer(tokens[9 + n], 9 + n, "number of remissions")
-            want = 9 + n + m + _LASER_TAIL
-            if n_fields != want:
-                raise line.error(
-                    f"with {n} readings and {m} remissions needs {want} fields (got {n_fields})"
-                )
-            key = (*header, float(n))
-            if scan_header is None:
-                scan_header = key
-            elif key != scan_header:
-                raise line.error(
-                    "has a different beam layout (start, field of view, resolution, max range, "
-                    f"accuracy, number of readings) than the first scan: {key} vs {scan_header}"
-                )
-            ranges = line.floats(tokens[9 : 9 + n], 9)
-            if any(r < 0 for r in ranges):
-                raise line.error("has a negative range")
-            tail = 10 + n + m
-            pose_pair = line.floats(tokens[tail : tail + 6], tail)
-            stamp = line.floats([tokens[tail + 11]], tail + 11)
-            scan_ranges.append(ranges)
-            scan_values.append(pose_pair + stamp)
-            scan_vertex.append(len(vertex_ids) - 1)
-        elif tag in _IGNORED_TAGS:
-            continue
-        else:
-            raise line.error("is not a supported record (VERTEX_SE2, EDGE_SE2, ROBOTLASER1)")
+        if n_fields != _VERTEX_FIELDS:
+            raise line.error(f"needs {_VERTEX_FIELDS} fields: id x y theta (got {n_fields})")
+        self.vertex_ids.append(line.integer(tokens[1], 1, "id"))
+        self.vertex_poses.append(line.floats(tokens[2:5], 2))
+        self.vertex_lines.append(line.number)
 
-    if not vertex_ids:
-        raise ValueError(f"{source}: no VERTEX_SE2 records")
-    ids = np.asarray(vertex_ids, dtype=np.int64)
-    order = np.argsort(ids, kind="stable")
-    sorted_ids = ids[order]
-    dup = np.flatnonzero(sorted_ids[1:] == sorted_ids[:-1])
-    if dup.size:
-        k = int(order[dup[0] + 1])
-        raise ValueError(
-            f"{source}, line {vertex_lines[k]}: VERTEX_SE2 id {vertex_ids[k]} is defined twice"
+    def add_edge(self, line: _Line, tokens: list[str]) -> None:
+        n_fields = len(tokens) - 1
+        if n_fields != _EDGE_FIELDS:
+            raise line.error(
+                f"needs {_EDGE_FIELDS} fields: i j dx dy dtheta I11 I12 I13 I22 I23 I33 "
+                f"(got {n_fields})"
+            )
+        i = line.integer(tokens[1], 1, "i")
+        j = line.integer(tokens[2], 2, "j")
+        if i == j:
+            raise line.error(f"connects vertex {i} with itself")
+        self.edge_ids.append((i, j))
+        self.edge_values.append(line.floats(tokens[3:12], 3))
+        self.edge_lines.append(line.number)
+
+    def add_scan(self, line: _Line, tokens: list[str]) -> None:
+        if not self.vertex_ids:
+            raise line.error("comes before any VERTEX_SE2 (a scan belongs to the pose before it)")
+        header, n, m = self._scan_layout(line, tokens)
+        key = (*header, float(n))
+        if self.scan_header is None:
+            self.scan_header = key
+        elif key != self.scan_header:
+            raise line.error(
+                "has a different beam layout (start, field of view, resolution, max range, "
+                f"accuracy, number of readings) than the first scan: {key} vs {self.scan_header}"
+            )
+        ranges = line.floats(tokens[9 : 9 + n], 9)
+        if any(r < 0 for r in ranges):
+            raise line.error("has a negative range")
+        tail = 10 + n + m
+        pose_pair = line.floats(tokens[tail : tail + 6], tail)
+        stamp = line.floats([tokens[tail + 11]], tail + 11)
+        self.scan_ranges.append(ranges)
+        self.scan_values.append(pose_pair + stamp)
+        self.scan_vertex.append(len(self.vertex_ids) - 1)
+
+    @staticmethod
+    def _scan_layout(line: _Line, tokens: list[str]) -> tuple[list[float], int, int]:
+        """Beam header, numbers of readings and of remissions of a ROBOTLASER1 line."""
+        n_fields = len(tokens) - 1
+        if n_fields < 9:
+            raise line.error(f"is truncated ({n_fields} fields)")
+        header = line.floats(tokens[2:7], 2)  # start, fov, resolution, max range, accuracy
+        n = line.integer(tokens[8], 8, "number of readings")
+        if n_fields < 9 + n:
+            raise line.error(f"announces {n} readings but has only {n_fields - 9} more fields")
+        m = line.integer(tokens[9 + n], 9 + n, "number of remissions")
+        want = 9 + n + m + _LASER_TAIL
+        if n_fields != want:
+            raise line.error(
+                f"with {n} readings and {m} remissions needs {want} fields (got {n_fields})"
+            )
+        return header, n, m
+
+    def log(self, source: str) -> PoseGraphLog:
+        """The pose graph of the records: vertices sorted by id, edges split, scans."""
+        if not self.vertex_ids:
+            raise ValueError(f"{source}: no VERTEX_SE2 records")
+        ids = np.asarray(self.vertex_ids, dtype=np.int64)
+        order = np.argsort(ids, kind="stable")
+        sorted_ids = ids[order]
+        dup = np.flatnonzero(sorted_ids[1:] == sorted_ids[:-1])
+        if dup.size:
+            k = int(order[dup[0] + 1])
+            raise ValueError(
+                f"{source}, line {self.vertex_lines[k]}: VERTEX_SE2 id {self.vertex_ids[k]} "
+                "is defined twice"
+            )
+        rank = np.empty_like(order)
+        rank[order] = np.arange(order.size)  # file position -> row in poses
+        poses = np.asarray(self.vertex_poses, dtype=float)[order]
+        edges = _edges(source, self.edge_ids, self.edge_values, self.edge_lines, sorted_ids)
+        is_odo = sorted_ids[edges["i"]] + 1 == sorted_ids[edges["j"]]
+        odo = np.flatnonzero(is_odo)
+        odo = odo[np.argsort(edges["i"][odo], kind="stable")]
+        return PoseGraphLog(
+            poses=_readonly(poses),
+            ids=_readonly(sorted_ids),
+            odometry_edges=_select(edges, odo),
+            loop_closures=_select(edges, np.flatnonzero(~is_odo)),
+            scans=self._scans(rank),
         )
-    rank = np.empty_like(order)
-    rank[order] = np.arange(order.size)  # file position -> row in poses
-    poses = np.asarray(vertex_poses, dtype=float)[order]
 
-    edges = _edges(source, edge_ids, edge_values, edge_lines, sorted_ids)
-    is_odo = sorted_ids[edges["i"]] + 1 == sorted_ids[edges["j"]]
-    odo = np.flatnonzero(is_odo)
-    odo = odo[np.argsort(edges["i"][odo], kind="stable")]
-    loops = np.flatnonzero(~is_odo)
-
-    scans = None
-    if scan_ranges:
-        assert scan_header is not None
-        start, _fov, resolution, max_range, accuracy, n_beams = scan_header
-        values = np.asarray(scan_values, dtype=float)
-        scans = LaserScans(
-            ranges=_readonly(np.asarray(scan_ranges, dtype=float)),
+    def _scans(self, rank: np.ndarray) -> LaserScans | None:
+        """The scans (None if there are none), their vertices as rows of the sorted poses."""
+        if not self.scan_ranges:
+            return None
+        assert self.scan_header is not None
+        start, _fov, resolution, max_range, accuracy, n_beams = self.scan_header
+        values = np.asarray(self.scan_values, dtype=float)
+        return LaserScans(
+            ranges=_readonly(np.asarray(self.scan_ranges, dtype=float)),
             angles=_readonly(start + resolution * np.arange(int(n_beams))),
             max_range=float(max_range),
             accuracy=float(accuracy),
             laser_poses=_readonly(values[:, 0:3]),
             robot_poses=_readonly(values[:, 3:6]),
             timestamps=_readonly(values[:, 6]),
-            vertex=_readonly(rank[np.asarray(scan_vertex, dtype=np.int64)]),
+            vertex=_readonly(rank[np.asarray(self.scan_vertex, dtype=np.int64)]),
         )
-    return PoseGraphLog(
-        poses=_readonly(poses),
-        ids=_readonly(sorted_ids),
-        odometry_edges=_select(edges, odo),
-        loop_closures=_select(edges, loops),
-        scans=scans,
-    )
+
+
+def _parse(lines: Iterable[str], source: str) -> PoseGraphLog:
+    records = _Records()
+    for number, raw in enumerate(lines, start=1):
+        tokens = raw.split()
+        if not tokens or tokens[0].startswith("#"):
+            continue
+        tag = tokens[0]
+        line = _Line(source, number, tag)
+        if tag == "VERTEX_SE2":
+            records.add_vertex(line, tokens)
+        elif tag == "EDGE_SE2":
+            records.add_edge(line, tokens)
+        elif tag == "ROBOTLASER1":
+            records.add_scan(line, tokens)
+        elif tag not in _IGNORED_TAGS:
+            raise line.error("is not a supported record (VERTEX_SE2, EDGE_SE2, ROBOTLASER1)")
+    return records.log(source)
 
 
 def _edges(

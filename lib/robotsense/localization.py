@@ -598,6 +598,12 @@ class AugmentedMCLStep(MCLStep):
     n_random: int = 0
 
 
+def _grid(grid: Any) -> OccupancyGrid:
+    if not isinstance(grid, OccupancyGrid):
+        raise ValueError(f"grid must be an OccupancyGrid (got {type(grid).__name__})")
+    return grid
+
+
 def _params(params: Any) -> MCLParams:
     if not isinstance(params, MCLParams):
         raise ValueError(f"params must be an MCLParams (got {type(params).__name__})")
@@ -638,8 +644,7 @@ def mcl_log_likelihood(
     Thrun, Burgard, Fox (2005), Table 8.2 line 5, with Table 6.3 or 6.1.
     """
     prm = _params(params)
-    if not isinstance(grid, OccupancyGrid):
-        raise ValueError(f"grid must be an OccupancyGrid (got {type(grid).__name__})")
+    _grid(grid)
     p = _particles(poses)
     z = as_array(scan, "scan")
     if z.ndim != 1:
@@ -813,8 +818,7 @@ def sample_free_poses(
     ----------
     Thrun, Burgard, Fox (2005), Section 8.3.5 (random particles), Table 8.3 line 13.
     """
-    if not isinstance(grid, OccupancyGrid):
-        raise ValueError(f"grid must be an OccupancyGrid (got {type(grid).__name__})")
+    _grid(grid)
     n = _count(size, "size")
     cells = np.flatnonzero(_free_mask(grid, free))
     if cells.size == 0:
@@ -841,6 +845,38 @@ def _log_blend(log_old: float, rate: float, log_new: float) -> float:
     if rate >= 1.0:
         return log_new
     return float(np.logaddexp(math.log1p(-rate) + log_old, math.log(rate) + log_new))
+
+
+def _log_averages(log_w_slow: float, log_w_fast: float) -> tuple[float, float]:
+    """Checked ``ln w_slow`` and ``ln w_fast`` (``-inf`` allowed, ``+inf`` not)."""
+    slow = float(as_array(log_w_slow, "log_w_slow", finite=False))
+    fast = float(as_array(log_w_fast, "log_w_fast", finite=False))
+    for name, v in (("log_w_slow", slow), ("log_w_fast", fast)):
+        if v == math.inf:
+            raise ValueError(f"{name} must be < +inf (got {v})")
+    return slow, fast
+
+
+def _add_random(
+    pred: np.ndarray,
+    m: int,
+    p_random: float,
+    mask: np.ndarray,
+    grid: OccupancyGrid,
+    gen: np.random.Generator,
+) -> int:
+    """Replace each of the ``m`` particles of ``pred`` (in place) with probability
+    ``p_random`` by a random pose of the free cells ``mask``; the number replaced."""
+    if not p_random > 0.0:
+        return 0
+    replace = gen.random(m) < p_random
+    n_random = int(replace.sum())
+    if n_random:
+        cells = np.flatnonzero(mask)
+        if cells.size == 0:
+            raise ValueError("free must hold at least one free cell")
+        pred[replace] = _draw_free(grid, cells, n_random, gen)
+    return n_random
 
 
 def augmented_mcl_step(
@@ -905,14 +941,8 @@ def augmented_mcl_step(
     """
     prm = _params(params)
     p, w = _state(poses, weights)
-    slow = float(as_array(log_w_slow, "log_w_slow", finite=False))
-    fast = float(as_array(log_w_fast, "log_w_fast", finite=False))
-    for name, v in (("log_w_slow", slow), ("log_w_fast", fast)):
-        if v == math.inf:
-            raise ValueError(f"{name} must be < +inf (got {v})")
-    if not isinstance(grid, OccupancyGrid):
-        raise ValueError(f"grid must be an OccupancyGrid (got {type(grid).__name__})")
-    mask = _free_mask(grid, free)
+    slow, fast = _log_averages(log_w_slow, log_w_fast)
+    mask = _free_mask(_grid(grid), free)
     gen = as_rng(rng)
     pred, ll, new_w, ess, log_w_avg = _weigh(p, w, u, scan, angles, grid, prm, gen)
     slow = _log_blend(slow, prm.alpha_slow, log_w_avg)
@@ -924,14 +954,7 @@ def augmented_mcl_step(
     if resample:
         idx = _resample_indices(new_w, prm.resampling, gen)
         pred = pred[idx]
-        if p_random > 0.0:
-            replace = gen.random(m) < p_random
-            n_random = int(replace.sum())
-            if n_random:
-                cells = np.flatnonzero(mask)
-                if cells.size == 0:
-                    raise ValueError("free must hold at least one free cell")
-                pred[replace] = _draw_free(grid, cells, n_random, gen)
+        n_random = _add_random(pred, m, p_random, mask, grid, gen)
         new_w = np.full(m, 1.0 / m)
     return AugmentedMCLStep(
         pred, new_w, ll, ess, bool(resample), log_w_avg, slow, fast, p_random, n_random
@@ -939,18 +962,10 @@ def augmented_mcl_step(
 
 
 # --------------------------------------------------------------------------- EKF
-def _ekf_inputs(
-    mu: ArrayLike,
-    Sigma: ArrayLike,
-    u: ArrayLike,
-    z: ArrayLike,
-    c: ArrayLike,
-    landmarks: ArrayLike,
-    dt: float,
-    alpha: ArrayLike,
-    var_r: float,
-    var_phi: float,
-) -> tuple[np.ndarray, ...]:
+def _ekf_belief(
+    mu: ArrayLike, Sigma: ArrayLike, u: ArrayLike
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Checked ``(μ, Σ, u)`` of the EKF: shapes (3,), (3, 3) symmetric, (2,)."""
     m = as_array(mu, "mu")
     if m.shape != (3,):
         raise ValueError(f"mu must have shape (3,) (got shape {m.shape})")
@@ -963,6 +978,13 @@ def _ekf_inputs(
     uu = as_array(u, "u")
     if uu.shape != (2,):
         raise ValueError(f"u must be (v, omega) (got shape {uu.shape})")
+    return m, S, uu
+
+
+def _ekf_features(
+    z: ArrayLike, c: ArrayLike, landmarks: ArrayLike
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Checked features ``z`` (K, 2), landmark indices ``c`` (K,) and ``landmarks`` (n, 2)."""
     zz = as_array(z, "z")
     if zz.ndim == 1 and zz.size == 0:
         zz = zz.reshape(0, 2)
@@ -980,6 +1002,13 @@ def _ekf_inputs(
         )
     if (cc != np.round(cc)).any() or (cc < 0).any() or (cc >= lm.shape[0]).any():
         raise ValueError(f"c must hold landmark indices 0 .. {lm.shape[0] - 1} (integers)")
+    return zz, cc.astype(np.intp), lm
+
+
+def _ekf_noise(
+    dt: float, alpha: ArrayLike, var_r: float, var_phi: float
+) -> tuple[float, np.ndarray, float, float]:
+    """Checked ``Δt``, ``α1..α4`` and the measurement variances ``σ_r², σ_φ²``."""
     t = require_positive(dt, "dt")
     if t.shape != ():
         raise ValueError(f"dt must be a scalar (got shape {t.shape})")
@@ -990,7 +1019,7 @@ def _ekf_inputs(
     vp = require_positive(var_phi, "var_phi")
     if vr.shape != () or vp.shape != ():
         raise ValueError("var_r and var_phi must be scalars")
-    return m, S, uu, zz, cc.astype(np.intp), lm, t, a, vr, vp
+    return float(t), a, float(vr), float(vp)
 
 
 def _ekf_prediction(
@@ -1034,115 +1063,24 @@ def _turn_term(th: float, eps: float) -> float:
     return (math.cos(th + eps) - (math.sin(th + eps) - math.sin(th)) / eps) / eps
 
 
-def ekf_localization_known_correspondences(
-    mu: ArrayLike,
-    Sigma: ArrayLike,
-    u: ArrayLike,
-    z: ArrayLike,
-    c: ArrayLike,
-    landmarks: ArrayLike,
-    dt: float,
-    alpha: ArrayLike,
-    var_r: float,
-    var_phi: float,
+def _ekf_predict(
+    m: np.ndarray, S: np.ndarray, v: float, w: float, dt: float, a: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    r"""One step of EKF localisation with known correspondences (Table 7.2).
-
-    Prediction with the velocity motion model, ``u = (v, ω)``, :math:`\theta = \mu_\theta`:
-
-    .. math::
-        G_t = \begin{pmatrix} 1 & 0 & -\frac v\omega\cos\theta + \frac v\omega
-              \cos(\theta+\omega\Delta t)\\ 0 & 1 & -\frac v\omega\sin\theta
-              + \frac v\omega\sin(\theta+\omega\Delta t)\\ 0 & 0 & 1\end{pmatrix},
-        \quad
-        V_t = \begin{pmatrix}
-            \frac{-\sin\theta + \sin(\theta+\omega\Delta t)}{\omega} &
-            \frac{v(\sin\theta - \sin(\theta+\omega\Delta t))}{\omega^2}
-            + \frac{v\cos(\theta+\omega\Delta t)\Delta t}{\omega}\\
-            \frac{\cos\theta - \cos(\theta+\omega\Delta t)}{\omega} &
-            -\frac{v(\cos\theta - \cos(\theta+\omega\Delta t))}{\omega^2}
-            + \frac{v\sin(\theta+\omega\Delta t)\Delta t}{\omega}\\
-            0 & \Delta t\end{pmatrix}
-
-    .. math::
-        M_t = \operatorname{diag}(\alpha_1 v^2 + \alpha_2\omega^2,\
-              \alpha_3 v^2 + \alpha_4\omega^2), \quad
-        \bar\mu = \mu + \begin{pmatrix} -\frac v\omega\sin\theta +
-              \frac v\omega\sin(\theta+\omega\Delta t)\\ \frac v\omega\cos\theta -
-              \frac v\omega\cos(\theta+\omega\Delta t)\\ \omega\Delta t\end{pmatrix},
-        \quad \bar\Sigma = G_t\Sigma G_t^T + V_t M_t V_t^T
-
-    (for :math:`|\omega| < 10^{-9}` their straight-line limits). The mean is the
-    noise-free arc (:func:`robotsense.odometry.arc_step`); ``G`` and ``V`` are the
-    table's entries written with :math:`\varepsilon = \omega\Delta t` so that they do
-    not lose digits to cancellation as ω approaches 0 (the table's
-    :math:`v(\sin\theta - \sin(\theta+\omega\Delta t))/\omega^2` does), and reach
-    the straight-line limit continuously. Then for every feature
-    :math:`z^i = (r, \phi)` of landmark :math:`j = c^i`, in order:
-
-    .. math::
-        \delta = m_j - \bar\mu_{xy}, \quad q = \delta^T\delta, \quad
-        \hat z = (\sqrt q,\ \operatorname{atan2}(\delta_y, \delta_x) - \bar\mu_\theta), \\
-        H = \frac1q\begin{pmatrix} -\sqrt q\,\delta_x & -\sqrt q\,\delta_y & 0\\
-            \delta_y & -\delta_x & -q\end{pmatrix}, \quad
-        S = H\bar\Sigma H^T + \operatorname{diag}(\sigma_r^2, \sigma_\phi^2), \quad
-        K = \bar\Sigma H^T S^{-1}, \\
-        \bar\mu \mathrel{+}= K(z^i - \hat z), \quad \bar\Sigma = (I - KH)\bar\Sigma
-
-    with the bearing of :math:`z^i - \hat z` wrapped to :math:`[-\pi, \pi)` (:math:`\hat z`
-    is :func:`~robotsense.sensor_models.landmark_measurement`, evaluated inline on the
-    checked inputs). Features without a
-    signature: the table's third row (the signature) is left out.
-
-    Parameters
-    ----------
-    mu : array_like, shape (3,)
-        Mean pose at t-1 (m, m, rad).
-    Sigma : array_like, shape (3, 3)
-        Its covariance (symmetric).
-    u : array_like, shape (2,)
-        ``(v, ω)`` (m/s, rad/s).
-    z : array_like, shape (K, 2)
-        Features ``(range, bearing)`` (m, rad); ``K = 0`` is a prediction only.
-    c : array_like of int, shape (K,)
-        Index of the landmark of every feature.
-    landmarks : array_like, shape (n, 2)
-        Landmark positions (m).
-    dt : float
-        Time step (s), > 0.
-    alpha : array_like, shape (4,)
-        ``α1..α4`` >= 0 (variances of v and ω: m²/s² per m²/s², ...).
-    var_r, var_phi : float
-        Variances of the range (m²) and bearing (rad²) noise, > 0.
-
-    Returns
-    -------
-    mu : numpy.ndarray, shape (3,)
-        Mean pose at t, ``μ_θ`` wrapped to ``[-π, π)``.
-    Sigma : numpy.ndarray, shape (3, 3)
-        Its covariance, symmetric.
-
-    Raises
-    ------
-    ValueError
-        Naming the argument for bad shapes, non-finite values, an asymmetric ``Sigma``,
-        indices that are not landmarks, ``dt``, ``var_r`` or ``var_phi`` <= 0, negative
-        ``alpha`` or ranges, or a landmark at the predicted position (``q = 0``).
-
-    References
-    ----------
-    Thrun, Burgard, Fox (2005), Table 7.2 (EKF localisation with known correspondences),
-    Sections 7.4.1-7.4.3; the book's page "Notation and conventions", "Localisation";
-    chapter 9, "EKF and MCL on a world of landmarks".
-    """
-    m, S, uu, zz, cc, lm, t, a, vr, vp = _ekf_inputs(
-        mu, Sigma, u, z, c, landmarks, dt, alpha, var_r, var_phi
-    )
-    v, w, dt_ = float(uu[0]), float(uu[1]), float(t)
-    mu_bar, G, V = _ekf_prediction(m, v, w, dt_)
+    """μ̄ and Σ̄ = G Σ Gᵀ + V M Vᵀ of Table 7.2 lines 2-7."""
+    mu_bar, G, V = _ekf_prediction(m, v, w, dt)
     M = np.diag([a[0] * v * v + a[1] * w * w, a[2] * v * v + a[3] * w * w])
-    S_bar = G @ S @ G.T + V @ M @ V.T
-    Q = np.diag([float(vr), float(vp)])
+    return mu_bar, G @ S @ G.T + V @ M @ V.T
+
+
+def _ekf_correction(
+    mu_bar: np.ndarray,
+    S_bar: np.ndarray,
+    zz: np.ndarray,
+    cc: np.ndarray,
+    lm: np.ndarray,
+    Q: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Table 7.2 lines 8-18: the features ``zz`` of landmarks ``lm[cc]`` one after another."""
     eye = np.eye(3)
     for zi, j in zip(zz, cc, strict=True):
         d = lm[j] - mu_bar[:2]
@@ -1160,5 +1098,86 @@ def ekf_localization_known_correspondences(
         innov[1] = float(_wrap(innov[1]))
         mu_bar = mu_bar + K @ innov
         S_bar = (eye - K @ H) @ S_bar
+    return mu_bar, S_bar
+
+
+def ekf_localization_known_correspondences(
+    mu: ArrayLike,
+    Sigma: ArrayLike,
+    u: ArrayLike,
+    z: ArrayLike,
+    c: ArrayLike,
+    landmarks: ArrayLike,
+    dt: float,
+    alpha: ArrayLike,
+    var_r: float,
+    var_phi: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    r"""One step of EKF localisation with known correspondences (Table 7.2).
+
+    Prediction with the velocity motion model, ``u = (v, ω)``; :math:`\rho = v/\omega`,
+    :math:`s_k, c_k = \sin, \cos(\theta + k\,\omega\Delta t)` at :math:`\theta = \mu_\theta`:
+
+    .. math::
+        G_t = \begin{pmatrix} 1 & 0 & \rho(c_1 - c_0)\\ 0 & 1 & \rho(s_1 - s_0)\\
+              0 & 0 & 1 \end{pmatrix}, \quad
+        V_t = \begin{pmatrix} (s_1 - s_0)/\omega & \rho(s_0 - s_1)/\omega
+              + \rho c_1\Delta t\\ (c_0 - c_1)/\omega & -\rho(c_0 - c_1)/\omega
+              + \rho s_1\Delta t\\ 0 & \Delta t \end{pmatrix}, \\
+        M_t = \operatorname{diag}(\alpha_1 v^2 + \alpha_2\omega^2,\ \alpha_3 v^2 +
+              \alpha_4\omega^2), \quad \bar\Sigma = G_t\Sigma G_t^T + V_t M_t V_t^T, \\
+        \bar\mu = \mu + (\rho(s_1 - s_0),\ \rho(c_0 - c_1),\ \omega\Delta t)^T
+
+    written in :math:`\varepsilon = \omega\Delta t`, free of the table's cancellation as
+    ω → 0, with the straight-line limits for :math:`|\omega| < 10^{-9}`. Then for each
+    feature :math:`z^i = (r, \phi)` of landmark :math:`j = c^i` in turn, the bearing of
+    :math:`z^i - \hat z` wrapped to :math:`[-\pi, \pi)` (no signature row):
+
+    .. math::
+        \delta = m_j - \bar\mu_{xy}, \quad q = \delta^T\delta, \quad
+        \hat z = (\sqrt q,\ \operatorname{atan2}(\delta_y, \delta_x) - \bar\mu_\theta), \quad
+        H = \frac1q\begin{pmatrix} -\sqrt q\,\delta_x & -\sqrt q\,\delta_y & 0\\
+            \delta_y & -\delta_x & -q\end{pmatrix}, \\
+        K = \bar\Sigma H^T (H\bar\Sigma H^T + \operatorname{diag}(\sigma_r^2,
+            \sigma_\phi^2))^{-1}, \quad \bar\mu \mathrel{+}= K(z^i - \hat z), \quad
+        \bar\Sigma = (I - KH)\bar\Sigma
+
+    Parameters
+    ----------
+    mu, Sigma, u : array_like, shapes (3,), (3, 3) and (2,)
+        Mean pose at t-1 (m, m, rad), its covariance (symmetric) and the control
+        ``(v, ω)`` (m/s, rad/s).
+    z, c : array_like, shapes (K, 2) and (K,)
+        Features ``(range, bearing)`` (m, rad), ``K = 0`` for a prediction only, and the
+        index of the landmark of every feature (int).
+    landmarks : array_like, shape (n, 2)
+        Landmark positions (m).
+    alpha : array_like, shape (4,)
+        ``α1..α4`` >= 0 (variances of v and ω: m²/s² per m²/s², ...).
+    dt, var_r, var_phi : float
+        Time step (s); variances of the range (m²) and bearing (rad²) noise; all > 0.
+
+    Returns
+    -------
+    mu, Sigma : numpy.ndarray, shapes (3,) and (3, 3)
+        Mean pose at t (``μ_θ`` wrapped to ``[-π, π)``) and its covariance, symmetric.
+
+    Raises
+    ------
+    ValueError
+        Naming the argument: bad shapes, non-finite values, an asymmetric ``Sigma``, indices
+        that are not landmarks, ``dt``, ``var_r`` or ``var_phi`` <= 0, negative ``alpha`` or
+        ranges, or a landmark at the predicted position (``q = 0``).
+
+    References
+    ----------
+    Thrun, Burgard, Fox (2005), Table 7.2, Sections 7.4.1-7.4.3; the book's page "Notation
+    and conventions", "Localisation"; chapter 9, "EKF and MCL on a world of landmarks".
+    """
+    m, S, uu = _ekf_belief(mu, Sigma, u)
+    zz, cc, lm = _ekf_features(z, c, landmarks)
+    dt_, a, vr, vp = _ekf_noise(dt, alpha, var_r, var_phi)
+    mu_bar, S_bar = _ekf_predict(m, S, float(uu[0]), float(uu[1]), dt_, a)
+    mu_bar, S_bar = _ekf_correction(mu_bar, S_bar, zz, cc, lm, np.diag([vr, vp]))
     mu_bar[2] = float(_wrap(mu_bar[2]))
     return mu_bar, 0.5 * (S_bar + S_bar.T)

@@ -344,6 +344,27 @@ def neg_log_likelihood_ranges(
     return scalar_or_array(0.5 * np.sum(e**2 / v + np.log(v) + _LOG_2PI, axis=-1))
 
 
+def _range_jacobian(x: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``∂e_i/∂x = (x - b_i)ᵀ / ‖x - b_i‖`` (rows of zeros at a beacon), shape (n, 2)."""
+    diff = x - b
+    dist = np.hypot(diff[:, 0], diff[:, 1])
+    safe = np.where(dist > 0, dist, 1.0)
+    return np.where(dist[:, None] > 0, diff / safe[:, None], 0.0)
+
+
+def _position_covariance(jw: np.ndarray) -> np.ndarray:
+    """``(Jᵀ W J)⁻¹`` (symmetrised) from the weighted Jacobian ``jw = W^{1/2} J``."""
+    info = jw.T @ jw
+    lam = np.linalg.eigvalsh(info)
+    if lam[0] <= 1e-10 * max(lam[-1], 1e-300):
+        raise ValueError(
+            "beacons must determine the position: J^T W J is singular at the solution "
+            "(fewer than two distinct directions to the beacons)"
+        )
+    cov = np.linalg.inv(info)
+    return 0.5 * (cov + cov.T)
+
+
 def mle_pose_from_ranges(
     beacons: ArrayLike, ranges: ArrayLike, var: ArrayLike, x0: ArrayLike
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -401,17 +422,10 @@ def mle_pose_from_ranges(
     if start.shape != (2,):
         raise ValueError(f"x0 must have shape (2,) (got shape {start.shape})")
     w = 1.0 / np.sqrt(v)
-
-    def jac_raw(x: np.ndarray) -> np.ndarray:
-        diff = x - b
-        dist = np.hypot(diff[:, 0], diff[:, 1])
-        safe = np.where(dist > 0, dist, 1.0)
-        return np.where(dist[:, None] > 0, diff / safe[:, None], 0.0)
-
     res = optimize.least_squares(
         lambda x: w * range_residuals(x, b, r),
         start,
-        jac=lambda x: w[:, None] * jac_raw(x),
+        jac=lambda x: w[:, None] * _range_jacobian(x, b),
         method="lm",
         xtol=1e-14,
         ftol=1e-14,
@@ -419,16 +433,7 @@ def mle_pose_from_ranges(
     )
     if not res.success:
         raise RuntimeError(f"mle_pose_from_ranges: least_squares failed: {res.message}")
-    jw = w[:, None] * jac_raw(res.x)
-    info = jw.T @ jw
-    lam = np.linalg.eigvalsh(info)
-    if lam[0] <= 1e-10 * max(lam[-1], 1e-300):
-        raise ValueError(
-            "beacons must determine the position: J^T W J is singular at the solution "
-            "(fewer than two distinct directions to the beacons)"
-        )
-    cov = np.linalg.inv(info)
-    return res.x, 0.5 * (cov + cov.T)
+    return res.x, _position_covariance(w[:, None] * _range_jacobian(res.x, b))
 
 
 # --------------------------------------------------------------------------- variance model
@@ -462,6 +467,57 @@ class SensorVarianceModel:
     def var(self, d: ArrayLike) -> float | np.ndarray:
         """Variance :math:`(a + b d)^2` at distances ``d`` (m)."""
         return scalar_or_array((self.a + self.b * as_array(d, "d")) ** 2)
+
+
+def _calibration_data(
+    d: ArrayLike, residuals: ArrayLike
+) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """Checked distances and residuals, flattened, with the smallest and largest distance."""
+    d_arr = np.ravel(as_array(d, "d"))
+    e = as_array(residuals, "residuals")
+    if np.shape(d) != e.shape:
+        raise ValueError(
+            f"d and residuals must have the same shape (got {np.shape(d)} and {e.shape})"
+        )
+    e = np.ravel(e)
+    lo, hi = (float(d_arr.min()), float(d_arr.max())) if d_arr.size else (0.0, 0.0)
+    if d_arr.size < 2 or hi <= lo:
+        raise ValueError("d must hold at least 2 distinct distances")
+    if not np.any(e != 0):
+        raise ValueError("residuals must not all be zero (the variance would be 0)")
+    return d_arr, e, lo, hi
+
+
+def _sigma_objective(
+    design: np.ndarray, e2: np.ndarray
+) -> tuple[
+    Callable[[np.ndarray], float],
+    Callable[[np.ndarray], np.ndarray],
+    Callable[[np.ndarray], np.ndarray],
+]:
+    """The negative log-likelihood per reading in ``u = ln σ`` at ``(d_min, d_max)``, its
+    gradient and Hessian, with ``g(s) = ln s + e²/(2 s²)`` and ``s = design @ exp(u)``
+    (the chain rule)."""
+    n = e2.size
+
+    def nll(u: np.ndarray) -> float:
+        s = design @ np.exp(u)
+        return float(np.sum(np.log(s) + 0.5 * e2 / s**2) / n)
+
+    def grad(u: np.ndarray) -> np.ndarray:
+        q = np.exp(u)
+        s = design @ q
+        return (design.T @ (1.0 / s - e2 / s**3)) * q / n
+
+    def hess(u: np.ndarray) -> np.ndarray:
+        q = np.exp(u)
+        s = design @ q
+        g1 = 1.0 / s - e2 / s**3
+        g2 = -1.0 / s**2 + 3.0 * e2 / s**4
+        ds = design * q  # d s_i / d u_j
+        return ((ds * g2[:, None]).T @ ds + np.diag(design.T @ g1 * q)) / n
+
+    return nll, grad, hess
 
 
 def fit_sensor_variance_model(d: ArrayLike, residuals: ArrayLike) -> SensorVarianceModel:
@@ -505,47 +561,16 @@ def fit_sensor_variance_model(d: ArrayLike, residuals: ArrayLike) -> SensorVaria
     Prorok et al. (2010), Fig. 5 (standard deviation of infrared and sonar readings
     growing with the distance).
     """
-    d_arr = np.ravel(as_array(d, "d"))
-    e = as_array(residuals, "residuals")
-    if np.shape(d) != e.shape:
-        raise ValueError(
-            f"d and residuals must have the same shape (got {np.shape(d)} and {e.shape})"
-        )
-    e = np.ravel(e)
-    lo, hi = (float(d_arr.min()), float(d_arr.max())) if d_arr.size else (0.0, 0.0)
-    if d_arr.size < 2 or hi <= lo:
-        raise ValueError("d must hold at least 2 distinct distances")
-    if not np.any(e != 0):
-        raise ValueError("residuals must not all be zero (the variance would be 0)")
+    d_arr, e, lo, hi = _calibration_data(d, residuals)
     t = (d_arr - lo) / (hi - lo)
     scale = math.sqrt(float(np.mean(e**2)))
     e2 = (e / scale) ** 2  # residuals in units of their rms: sigma of order 1
-    n = e.size
 
     # starting values: sqrt(pi/2)|e| regressed on t, clipped to a positive floor
     design = np.column_stack([1.0 - t, t])
     coef, *_ = np.linalg.lstsq(design, np.sqrt(0.5 * math.pi * e2), rcond=None)
     start = np.log(np.maximum(coef, 0.05))
-
-    # the negative log-likelihood per reading in u = log(sigma at d_min, d_max), with
-    # g(s) = ln s + e²/(2 s²): gradient and Hessian by the chain rule
-    def nll(u: np.ndarray) -> float:
-        s = design @ np.exp(u)
-        return float(np.sum(np.log(s) + 0.5 * e2 / s**2) / n)
-
-    def grad(u: np.ndarray) -> np.ndarray:
-        q = np.exp(u)
-        s = design @ q
-        return (design.T @ (1.0 / s - e2 / s**3)) * q / n
-
-    def hess(u: np.ndarray) -> np.ndarray:
-        q = np.exp(u)
-        s = design @ q
-        g1 = 1.0 / s - e2 / s**3
-        g2 = -1.0 / s**2 + 3.0 * e2 / s**4
-        ds = design * q  # d s_i / d u_j
-        return ((ds * g2[:, None]).T @ ds + np.diag(design.T @ g1 * q)) / n
-
+    nll, grad, hess = _sigma_objective(design, e2)
     u_hat = mle_numeric(
         nll, start, jac=grad, hess=hess, method="trust-exact", options={"gtol": 1e-6}
     )

@@ -149,6 +149,29 @@ def _output_shape(size: Any, batch: tuple[int, ...], names: str) -> tuple[int, .
     return shape
 
 
+def _odometry_inputs(
+    u: Any, x_prev: ArrayLike, alpha: ArrayLike, dist: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, str, tuple[int, ...]]:
+    """Checked ``(u0, u1, x_prev, alpha, dist, batch of u)`` of the odometry model."""
+    u0, u1 = _odometry_control(u)
+    xp = require_shape(x_prev, "x_prev", (3,))
+    a = _alpha(alpha, 4)
+    dist = _check_dist(dist)
+    return u0, u1, xp, a, dist, _batch(**{"u[0]": u0.shape[:-1], "u[1]": u1.shape[:-1]})
+
+
+def _velocity_inputs(
+    u: Any, x_prev: ArrayLike, dt: ArrayLike, alpha: ArrayLike, dist: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, str, tuple[int, ...]]:
+    """Checked ``(v, ω, x_prev, dt, alpha, dist, batch of u)`` of the velocity model."""
+    v, w = _velocity_control(u)
+    xp = require_shape(x_prev, "x_prev", (3,))
+    t = require_positive(dt, "dt")
+    a = _alpha(alpha, 6)
+    dist = _check_dist(dist)
+    return v, w, xp, t, a, dist, _batch(**{"u[0]": v.shape, "u[1]": w.shape})
+
+
 # --------------------------------------------------------------------------- geometry
 def _relative(
     p0: np.ndarray, p1: np.ndarray
@@ -423,11 +446,7 @@ def motion_model_odometry(
     "Odometry motion model".
     """
     xt = require_shape(x_t, "x_t", (3,))
-    u0, u1 = _odometry_control(u)
-    xp = require_shape(x_prev, "x_prev", (3,))
-    a = _alpha(alpha, 4)
-    dist = _check_dist(dist)
-    batch_u = _batch(**{"u[0]": u0.shape[:-1], "u[1]": u1.shape[:-1]})
+    u0, u1, xp, a, dist, batch_u = _odometry_inputs(u, x_prev, alpha, dist)
     _batch(x_t=xt.shape[:-1], u=batch_u, x_prev=xp.shape[:-1])
     d1, dt, d2, _ = _relative(u0, u1)
     h1, ht, h2, ht2 = _relative(xp, xt)
@@ -577,11 +596,7 @@ def sample_motion_model_odometry(
     Thrun, Burgard, Fox (2005), Table 5.6; the book page "Notation and conventions",
     "Odometry motion model".
     """
-    u0, u1 = _odometry_control(u)
-    xp = require_shape(x_prev, "x_prev", (3,))
-    a = _alpha(alpha, 4)
-    dist = _check_dist(dist)
-    batch_u = _batch(**{"u[0]": u0.shape[:-1], "u[1]": u1.shape[:-1]})
+    u0, u1, xp, a, dist, batch_u = _odometry_inputs(u, x_prev, alpha, dist)
     batch = _batch(u=batch_u, x_prev=xp.shape[:-1])
     shape = _output_shape(size, batch, "u and x_prev")
     gen = as_rng(rng)
@@ -755,16 +770,42 @@ def motion_model_velocity(
     "Velocity motion model".
     """
     xt = require_shape(x_t, "x_t", (3,))
-    v, w = _velocity_control(u)
-    xp = require_shape(x_prev, "x_prev", (3,))
-    t = require_positive(dt, "dt")
-    a = _alpha(alpha, 6)
-    dist = _check_dist(dist)
-    batch_u = _batch(**{"u[0]": v.shape, "u[1]": w.shape})
+    v, w, xp, t, a, dist, batch_u = _velocity_inputs(u, x_prev, dt, alpha, dist)
     _batch(x_t=xt.shape[:-1], u=batch_u, x_prev=xp.shape[:-1], dt=t.shape)
     v_hat, w_hat, g_hat = _velocity_from_poses(xp, xt, t)
     errors = (np.asarray(v - v_hat), np.asarray(w - w_hat), g_hat)
     return scalar_or_array(_density(errors, _velocity_variances(v, w, a), dist))
+
+
+def _velocity_poses(
+    z: np.ndarray,
+    v: np.ndarray,
+    w: np.ndarray,
+    xp: np.ndarray,
+    t: np.ndarray,
+    shape: tuple[int, ...],
+) -> np.ndarray:
+    """Poses of Table 5.3 lines 5-7 from the noise ``z`` of shape ``(3,) + shape``
+    (overwritten): the chord form of the arc, the straight line where ``|ω̂| < 1e-9``."""
+    chord = z[0, ...]
+    chord += v  # v̂
+    chord *= t
+    dtheta = z[1, ...]
+    dtheta += w  # ω̂
+    straight = np.abs(dtheta) < OMEGA_EPS
+    dtheta *= t
+    half = np.asarray(dtheta * 0.5)
+    if straight.any():  # |ω̂| < 1e-9: the straight line
+        np.copyto(half, 0.0, where=straight)
+    chord *= _sinc(half)  # v̂ δt sinc(ω̂ δt / 2)
+    turn = z[2, ...]
+    turn *= t  # γ̂ δt
+    turn += dtheta
+    turn -= half  # θ' = (θ + half) + (ω̂ δt + γ̂ δt - half)
+    half += xp[..., 2]  # heading of the chord
+    out = np.empty(shape + (3,))
+    _fill_pose(out, xp, chord, half, turn)
+    return out
 
 
 def sample_motion_model_velocity(
@@ -824,32 +865,9 @@ def sample_motion_model_velocity(
     Thrun, Burgard, Fox (2005), Table 5.3; the book page "Notation and conventions",
     "Velocity motion model".
     """
-    v, w = _velocity_control(u)
-    xp = require_shape(x_prev, "x_prev", (3,))
-    t = require_positive(dt, "dt")
-    a = _alpha(alpha, 6)
-    dist = _check_dist(dist)
-    batch_u = _batch(**{"u[0]": v.shape, "u[1]": w.shape})
+    v, w, xp, t, a, dist, batch_u = _velocity_inputs(u, x_prev, dt, alpha, dist)
     batch = _batch(u=batch_u, x_prev=xp.shape[:-1], dt=t.shape)
     shape = _output_shape(size, batch, "u, x_prev and dt")
     gen = as_rng(rng)
     z = _noise(np.stack(np.broadcast_arrays(*_velocity_variances(v, w, a))), shape, gen, dist)
-    chord = z[0, ...]
-    chord += v  # v̂
-    chord *= t
-    dtheta = z[1, ...]
-    dtheta += w  # ω̂
-    straight = np.abs(dtheta) < OMEGA_EPS
-    dtheta *= t
-    half = np.asarray(dtheta * 0.5)
-    if straight.any():  # |ω̂| < 1e-9: the straight line
-        np.copyto(half, 0.0, where=straight)
-    chord *= _sinc(half)  # v̂ δt sinc(ω̂ δt / 2)
-    turn = z[2, ...]
-    turn *= t  # γ̂ δt
-    turn += dtheta
-    turn -= half  # θ' = (θ + half) + (ω̂ δt + γ̂ δt - half)
-    half += xp[..., 2]  # heading of the chord
-    out = np.empty(shape + (3,))
-    _fill_pose(out, xp, chord, half, turn)
-    return out
+    return _velocity_poses(z, v, w, xp, t, shape)

@@ -102,6 +102,19 @@ def _pose(pose: ArrayLike, name: str = "pose") -> np.ndarray:
     return require_shape(pose, name, (3,))
 
 
+def _step_inputs(
+    pose: ArrayLike, positive: tuple[str, ...], **values: ArrayLike
+) -> tuple[np.ndarray, list[np.ndarray]]:
+    """``pose`` (..., 3) and the named ``values`` checked in order (finite; > 0 for those
+    named in ``positive``) and broadcast with ``pose[..., 0]``."""
+    p = _pose(pose)
+    checked = {
+        name: require_positive(value, name) if name in positive else as_array(value, name)
+        for name, value in values.items()
+    }
+    return p, broadcast(pose=p[..., 0], **checked)[1:]
+
+
 def _compose_arc(
     pose: np.ndarray, forward: np.ndarray, lateral: np.ndarray, dtheta: np.ndarray
 ) -> np.ndarray:
@@ -163,11 +176,9 @@ def diff_drive_step(
     estimation); chapter 4 of the book, "One step in the midpoint form"; the book page
     "Notation and conventions", "Odometry".
     """
-    p = _pose(pose)
-    dl = as_array(ds_left, "ds_left")
-    dr = as_array(ds_right, "ds_right")
-    d = require_positive(wheelbase, "wheelbase")
-    _, dl, dr, d = broadcast(pose=p[..., 0], ds_left=dl, ds_right=dr, wheelbase=d)
+    p, (dl, dr, d) = _step_inputs(
+        pose, ("wheelbase",), ds_left=ds_left, ds_right=ds_right, wheelbase=wheelbase
+    )
     ds = 0.5 * (dr + dl)
     dtheta = (dr - dl) / d
     return _compose_arc(p, ds, np.zeros_like(ds), dtheta)
@@ -214,11 +225,9 @@ def instantaneous_center(
     Chapter 4 of the book, "The exact arc about the instantaneous centre of curvature";
     the book page "Notation and conventions", "Odometry".
     """
-    p = _pose(pose)
-    vl = as_array(v_left, "v_left")
-    vr = as_array(v_right, "v_right")
-    l_ = require_positive(wheelbase, "wheelbase")
-    _, vl, vr, l_ = broadcast(pose=p[..., 0], v_left=vl, v_right=vr, wheelbase=l_)
+    p, (vl, vr, l_) = _step_inputs(
+        pose, ("wheelbase",), v_left=v_left, v_right=v_right, wheelbase=wheelbase
+    )
     omega = (vr - vl) / l_
     with np.errstate(divide="ignore", invalid="ignore"):
         radius = 0.5 * l_ * (vl + vr) / (vr - vl)
@@ -282,12 +291,9 @@ def icc_step(
     differential drive); chapter 4 of the book, "The exact arc about the instantaneous
     centre of curvature"; the book page "Notation and conventions", "Odometry".
     """
-    p = _pose(pose)
-    vl = as_array(v_left, "v_left")
-    vr = as_array(v_right, "v_right")
-    l_ = require_positive(wheelbase, "wheelbase")
-    t = require_positive(dt, "dt")
-    _, vl, vr, l_, t = broadcast(pose=p[..., 0], v_left=vl, v_right=vr, wheelbase=l_, dt=t)
+    p, (vl, vr, l_, t) = _step_inputs(
+        pose, ("wheelbase", "dt"), v_left=v_left, v_right=v_right, wheelbase=wheelbase, dt=dt
+    )
     dtheta = (vr - vl) / l_ * t
     chord = 0.5 * (vr + vl) * t * _sinc_half(dtheta)
     return _compose_arc(p, chord, np.zeros_like(chord), dtheta)
@@ -336,12 +342,7 @@ def twist_step(
     Chapter 4 of the book, "Other drives"; Lynch and Park (2017),
     *Modern Robotics*, Section 13.4 (odometry with a constant twist).
     """
-    p = _pose(pose)
-    vx = as_array(v_x, "v_x")
-    vy = as_array(v_y, "v_y")
-    w = as_array(omega, "omega")
-    t = require_positive(dt, "dt")
-    _, vx, vy, w, t = broadcast(pose=p[..., 0], v_x=vx, v_y=vy, omega=w, dt=t)
+    p, (vx, vy, w, t) = _step_inputs(pose, ("dt",), v_x=v_x, v_y=v_y, omega=omega, dt=dt)
     dtheta = w * t
     k = t * _sinc_half(dtheta)
     return _compose_arc(p, vx * k, vy * k, dtheta)
@@ -385,11 +386,7 @@ def arc_step(pose: ArrayLike, v: ArrayLike, omega: ArrayLike, dt: ArrayLike) -> 
     Thrun, Burgard, Fox (2005), Eq. (5.9) (the noise-free step of Table 5.3); chapter 4
     of the book, "Other drives".
     """
-    p = _pose(pose)
-    v_ = as_array(v, "v")
-    w = as_array(omega, "omega")
-    t = require_positive(dt, "dt")
-    _, v_, w, t = broadcast(pose=p[..., 0], v=v_, omega=w, dt=t)
+    p, (v_, w, t) = _step_inputs(pose, ("dt",), v=v, omega=omega, dt=dt)
     dtheta = w * t
     chord = v_ * t * _sinc_half(dtheta)
     return _compose_arc(p, chord, np.zeros_like(chord), dtheta)
@@ -485,6 +482,17 @@ def _integrate(
     return out
 
 
+def _check_log_batch(pose0: np.ndarray, log: np.ndarray, name: str) -> None:
+    """Raise unless the leading shapes of ``pose0`` and of the log ``name`` broadcast."""
+    try:
+        np.broadcast_shapes(pose0.shape[:-1], log.shape[:-1])
+    except ValueError as exc:
+        raise ValueError(
+            f"pose0[..., 0] and {name}[..., 0] must have the same shape or broadcast "
+            f"(got shapes {pose0.shape[:-1]} and {log.shape[:-1]})"
+        ) from exc
+
+
 def integrate_odometry(
     pose0: ArrayLike, ds_left: ArrayLike, ds_right: ArrayLike, wheelbase: ArrayLike
 ) -> np.ndarray:
@@ -527,13 +535,7 @@ def integrate_odometry(
     if d.ndim != 0:
         raise ValueError(f"wheelbase must be a scalar (got shape {d.shape})")
     dl, dr = broadcast(ds_left=dl, ds_right=dr)
-    try:
-        np.broadcast_shapes(p.shape[:-1], dl.shape[:-1])
-    except ValueError as exc:
-        raise ValueError(
-            "pose0[..., 0] and ds_left[..., 0] must have the same shape or broadcast "
-            f"(got shapes {p.shape[:-1]} and {dl.shape[:-1]})"
-        ) from exc
+    _check_log_batch(p, dl, "ds_left")
     return _integrate(p, 0.5 * (dr + dl), (dr - dl) / d, exact=False)
 
 
@@ -576,13 +578,7 @@ def velocity_dead_reckoning(
     w = np.atleast_1d(as_array(omega, "omega"))
     t = require_positive(dt, "dt")
     v_, w, t = broadcast(v=v_, omega=w, dt=t)
-    try:
-        np.broadcast_shapes(p.shape[:-1], v_.shape[:-1])
-    except ValueError as exc:
-        raise ValueError(
-            "pose0[..., 0] and v[..., 0] must have the same shape or broadcast "
-            f"(got shapes {p.shape[:-1]} and {v_.shape[:-1]})"
-        ) from exc
+    _check_log_batch(p, v_, "v")
     return _integrate(p, v_ * t, w * t, exact=True)
 
 

@@ -51,7 +51,7 @@ from .sensors import LIDARS, LidarSpec
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
-    from matplotlib.typing import RcKeyType
+    from matplotlib.typing import LegendLocType, RcKeyType
 
 __all__ = [
     "CSS_PX_PER_INCH",
@@ -314,6 +314,18 @@ def _same_1d(x: ArrayLike, y: ArrayLike, xname: str, yname: str) -> tuple[np.nda
     return xa, ya
 
 
+def _label(
+    ax: Axes, xlabel: str, ylabel: str, title: str, legend_loc: LegendLocType | None
+) -> Axes:
+    """Set the axis labels and title of ``ax``, and its legend at ``legend_loc`` (None: none)."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    if legend_loc is not None:
+        ax.legend(loc=legend_loc)
+    return ax
+
+
 def plot_lidar_specs(ax: Axes, lidars: Sequence[LidarSpec] = LIDARS) -> Axes:
     """Detection ranges of laser scanners as horizontal bars on a log distance axis.
 
@@ -391,11 +403,7 @@ def plot_quadrature(ax: Axes, a: ArrayLike, b: ArrayLike, t: ArrayLike | None = 
     ax.step(t_arr, a_arr + 1.5, where="post", label="A")
     ax.step(t_arr, b_arr, where="post", label="B")
     ax.set_yticks([0, 1, 1.5, 2.5], ["B=0", "B=1", "A=0", "A=1"])
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel("channel level")
-    ax.set_title("Quadrature encoder channels")
-    ax.legend(loc="upper right")
-    return ax
+    return _label(ax, xlabel, "channel level", "Quadrature encoder channels", "upper right")
 
 
 def plot_calibration(
@@ -439,11 +447,7 @@ def plot_calibration(
             "-",
             label=f"fit: {fit.a:.4g}/d² + {fit.c:.4g}",
         )
-    ax.set_xlabel("distance d (m)")
-    ax.set_ylabel(ylabel)
-    ax.set_title("Calibration")
-    ax.legend(loc="best")
-    return ax
+    return _label(ax, "distance d (m)", ylabel, "Calibration", "best")
 
 
 def plot_range_model(
@@ -492,11 +496,7 @@ def plot_range_model(
         capsize=3,
         label="window mean ± std",
     )
-    ax.set_xlabel("true distance (m)")
-    ax.set_ylabel(ylabel)
-    ax.set_title("Range model")
-    ax.legend(loc="best")
-    return ax
+    return _label(ax, "true distance (m)", ylabel, "Range model", "best")
 
 
 def plot_residuals(
@@ -523,10 +523,7 @@ def plot_residuals(
     d_arr, r_arr = _same_1d(d, residuals, "d", "residuals")
     ax.plot(d_arr, r_arr, "o", markersize=3, label="residuals")
     ax.axhline(0.0, color="k", linewidth=1)
-    ax.set_xlabel("distance d (m)")
-    ax.set_ylabel(ylabel)
-    ax.set_title(f"Residuals (RMS {rms(r_arr):.3g})")
-    return ax
+    return _label(ax, "distance d (m)", ylabel, f"Residuals (RMS {rms(r_arr):.3g})", None)
 
 
 def plot_density(

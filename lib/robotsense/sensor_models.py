@@ -84,6 +84,28 @@ def _scalar(x: Any, name: str) -> float:
     return float(arr)
 
 
+def _set_fields(obj: Any, positive: tuple[str, ...], nonnegative: tuple[str, ...]) -> float:
+    """Store the fields of the frozen dataclass ``obj`` as float scalars, those named in
+    ``positive`` > 0 and then those in ``nonnegative`` >= 0; the sum of the latter.
+
+    It calls only :func:`_scalar`, which the parameter classes also call themselves: the
+    library of a graded notebook's kernel (:mod:`robotsense.course.redact`) keeps the
+    functions a class calls, not the functions those call in turn."""
+    for name in positive:
+        value = _scalar(getattr(obj, name), name)
+        if not value > 0:
+            raise ValueError(f"{name} must be > 0 (got {value})")
+        object.__setattr__(obj, name, value)
+    total = 0.0
+    for name in nonnegative:
+        value = _scalar(getattr(obj, name), name)
+        if value < 0:
+            raise ValueError(f"{name} must be >= 0 (got {value})")
+        object.__setattr__(obj, name, value)
+        total += value
+    return total
+
+
 # --------------------------------------------------------------------------- parameters
 @dataclass(frozen=True)
 class BeamParams:
@@ -142,18 +164,9 @@ class BeamParams:
             object.__setattr__(self, "z_small", z_small)
         elif self.z_small is not None:
             raise ValueError("z_small must be None for max_form='point' (a point mass)")
-        for name in ("z_max", "sigma_hit", "lambda_short"):
-            value = _scalar(getattr(self, name), name)
-            if not value > 0:
-                raise ValueError(f"{name} must be > 0 (got {value})")
-            object.__setattr__(self, name, value)
-        total = 0.0
-        for name in ("w_hit", "w_short", "w_max", "w_rand"):
-            value = _scalar(getattr(self, name), name)
-            if value < 0:
-                raise ValueError(f"{name} must be >= 0 (got {value})")
-            object.__setattr__(self, name, value)
-            total += value
+        total = _set_fields(
+            self, ("z_max", "sigma_hit", "lambda_short"), ("w_hit", "w_short", "w_max", "w_rand")
+        )
         if abs(total - 1.0) > _WEIGHT_TOL:
             raise ValueError(f"w_hit + w_short + w_max + w_rand must sum to 1 (got {total!r})")
 
@@ -190,16 +203,7 @@ class LikelihoodFieldParams:
     w_rand: float = 0.1
 
     def __post_init__(self) -> None:
-        for name in ("z_max", "sigma_hit"):
-            value = _scalar(getattr(self, name), name)
-            if not value > 0:
-                raise ValueError(f"{name} must be > 0 (got {value})")
-            object.__setattr__(self, name, value)
-        for name in ("w_hit", "w_rand"):
-            value = _scalar(getattr(self, name), name)
-            if value < 0:
-                raise ValueError(f"{name} must be >= 0 (got {value})")
-            object.__setattr__(self, name, value)
+        _set_fields(self, ("z_max", "sigma_hit"), ("w_hit", "w_rand"))
         total = self.w_hit + self.w_rand
         if not 0 < total <= 1 + _WEIGHT_TOL:
             raise ValueError(f"w_hit + w_rand must be in (0, 1] (got {total!r})")
@@ -551,14 +555,17 @@ def _scan_pose_angles(
             f"angles must have shape ({z.shape[-1]},), one angle per beam of scan "
             f"(got shape {a.shape})"
         )
+    return z, x, a, _leading_shape(z, x, "scan and pose")
+
+
+def _leading_shape(a: np.ndarray, b: np.ndarray, names: str) -> tuple[int, ...]:
+    """The broadcast of the leading shapes (all axes but the last) of ``a`` and ``b``."""
     try:
-        lead = np.broadcast_shapes(z.shape[:-1], x.shape[:-1])
+        return np.broadcast_shapes(a.shape[:-1], b.shape[:-1])
     except ValueError:
         raise ValueError(
-            f"scan and pose must have broadcasting leading shapes "
-            f"(got {z.shape[:-1]} and {x.shape[:-1]})"
+            f"{names} must have broadcasting leading shapes (got {a.shape[:-1]} and {b.shape[:-1]})"
         ) from None
-    return z, x, a, lead
 
 
 def beam_range_finder_model(
@@ -694,33 +701,26 @@ def learn_intrinsic_parameters(
     .. math:: e_{c,i} = \frac{w_c\, p_c(z_i \mid z^*_i)}
               {\sum_{c'} w_{c'}\, p_{c'}(z_i \mid z^*_i)}
 
-    **weighted by the current mixture weights** :math:`w_c`. (The book's Table 6.2
-    normalises the unweighted :math:`p_c`, which leaves the weights out; that is not EM
-    for a mixture and does not converge to the maximum likelihood.) The closed-form
-    M-step of Table 6.2 (``m_step="book"``) is
+    **weighted by the current mixture weights** :math:`w_c` (Table 6.2 normalises the
+    unweighted :math:`p_c`: not EM for a mixture, nor converging to the maximum
+    likelihood). The closed-form M-step of Table 6.2 (``m_step="book"``) is
 
     .. math:: w_c = \frac{1}{N}\sum_i e_{c,i}, \quad
               \sigma_{hit}^2 = \frac{\sum_i e_{hit,i}(z_i - z^*_i)^2}{\sum_i e_{hit,i}},
               \quad \lambda_{short} = \frac{\sum_i e_{short,i}}{\sum_i e_{short,i} z_i}
 
-    The weights are the exact maximiser. The formulas for :math:`\sigma_{hit}` and
-    :math:`\lambda_{short}` are those of an untruncated normal and exponential; they
-    ignore that :math:`p_{hit}` lives on :math:`[0, z_{max}]` and :math:`p_{short}` on
-    :math:`[0, z^*]`, so they are exact only when :math:`\sigma_{hit} \ll z^*,
-    z_{max} - z^*` and :math:`\lambda_{short} z^* \gg 1`; otherwise
-    :math:`\lambda_{short}` comes out too large (the mean of a truncated exponential is
-    below :math:`1/\lambda`): truncated-exponential short readings with a true
-    :math:`\lambda_{short} = 0.70` on :math:`z^*` of a few metres come back as about 1.2.
-    ``m_step="exact"`` (the default) keeps the weights' update and maximises the
-    truncated densities' part of the expected log-likelihood numerically (bounded 1-D
-    searches in :math:`\ln\sigma` and :math:`\ln\lambda`), which is true EM and
-    returns about 0.7 on the same data; ``"book"`` is kept to show the bias.
-
-    The log-likelihood never decreases from one iteration to the next: a book update
-    of :math:`\sigma_{hit}` or :math:`\lambda_{short}` that would lower its part of the
-    expected complete-data log-likelihood is moved back towards the previous value
-    (geometric halving) until it does not (a generalised EM step). For data where the
-    formulas are exact this never triggers, and the result is the book's update.
+    The weights' update is exact; those of :math:`\sigma_{hit}` and :math:`\lambda_{short}`
+    (an untruncated normal's and exponential's) only when :math:`\sigma_{hit} \ll z^*,
+    z_{max} - z^*` and :math:`\lambda_{short} z^* \gg 1`, since :math:`p_{hit}` lives on
+    :math:`[0, z_{max}]` and :math:`p_{short}` on :math:`[0, z^*]`. Otherwise
+    :math:`\lambda_{short}` comes out too large (a truncated exponential's mean is below
+    :math:`1/\lambda`): a true 0.70 on :math:`z^*` of a few metres comes back as about
+    1.2. ``m_step="exact"`` (the default) maximises the truncated densities' part of the
+    expected log-likelihood by bounded 1-D searches in :math:`\ln\sigma` and
+    :math:`\ln\lambda` (true EM: about 0.7 on the same data; ``"book"`` shows the bias).
+    The log-likelihood never decreases: a book update that would lower its part of the
+    expected complete-data log-likelihood is moved back towards the previous value by
+    geometric halving (a generalised EM step; never needed where the formulas are exact).
 
     Parameters
     ----------
@@ -735,8 +735,7 @@ def learn_intrinsic_parameters(
     tol : float, optional
         Stop when the log-likelihood rises by at most ``tol * max(1, |L|)``, >= 0.
     m_step : {"exact", "book"}, optional
-        The update of ``sigma_hit`` and ``lambda_short`` (see above); default
-        ``"exact"``.
+        The update of ``sigma_hit`` and ``lambda_short`` (see above), default "exact".
 
     Returns
     -------
@@ -762,43 +761,61 @@ def learn_intrinsic_parameters(
     if m_step not in ("book", "exact"):
         raise ValueError(f"m_step must be 'book' or 'exact' (got {m_step!r})")
     z_arr, ze = _readings(z, z_exp, p)
-    if z_arr.ndim != 1 or z_arr.size < 2:
+    tol_f = _em_limits(z_arr, n_iter, tol)
+    fitted, history = _em_iterations(z_arr, ze, p, n_iter, tol_f, m_step)
+    return fitted, np.asarray(history)
+
+
+def _em_limits(z: np.ndarray, n_iter: Any, tol: Any) -> float:
+    """Check the readings' shape ``(n,)``, ``n >= 2``, ``n_iter >= 1`` and ``tol >= 0``."""
+    if z.ndim != 1 or z.size < 2:
         raise ValueError(
-            f"z and z_exp must have shape (n,) with n >= 2 readings (got shape {z_arr.shape})"
+            f"z and z_exp must have shape (n,) with n >= 2 readings (got shape {z.shape})"
         )
     if isinstance(n_iter, bool) or not isinstance(n_iter, (int, np.integer)) or n_iter < 1:
         raise ValueError(f"n_iter must be an integer >= 1 (got {n_iter!r})")
     tol_f = _scalar(tol, "tol")
     if tol_f < 0:
         raise ValueError(f"tol must be >= 0 (got {tol_f})")
-    n = z_arr.size
+    return tol_f
+
+
+def _dens_hit(z: np.ndarray, ze: np.ndarray, zm: float, sigma: float) -> np.ndarray:
+    return _p_hit(z, ze, BeamParams(zm, sigma, 1.0, 1.0, 0.0, 0.0, 0.0))
+
+
+def _dens_short(z: np.ndarray, ze: np.ndarray, zm: float, lam: float) -> np.ndarray:
+    return _p_short(z, ze, BeamParams(zm, 1.0, lam, 1.0, 0.0, 0.0, 0.0))
+
+
+def _q_hit(sigma: float, e: np.ndarray, z: np.ndarray, ze: np.ndarray, zm: float) -> float:
+    """``sum_i e_i ln p_hit(z_i)`` from the log-density (no underflow)."""
+    used = e > 0
+    zu, zeu = z[used], ze[used]
+    norm = special.ndtr((zm - zeu) / sigma) - special.ndtr(-zeu / sigma)
+    logp = -0.5 * (zu - zeu) ** 2 / sigma**2 - math.log(sigma * math.sqrt(2 * math.pi))
+    return float(e[used] @ (logp - np.log(norm)))
+
+
+def _q_short(lam: float, e: np.ndarray, z: np.ndarray, ze: np.ndarray) -> float:
+    """``sum_i e_i ln p_short(z_i)`` (``e_i > 0`` only where ``z_i <= z*_i``)."""
+    used = e > 0
+    logp = math.log(lam) - lam * z[used] - np.log(-np.expm1(-lam * ze[used]))
+    return float(e[used] @ logp)
+
+
+def _em_iterations(
+    z: np.ndarray, ze: np.ndarray, p: BeamParams, n_iter: int, tol: float, m_step: str
+) -> tuple[BeamParams, list[float]]:
+    """EM from ``p`` (:func:`learn_intrinsic_parameters`): the fitted parameters and the
+    log-likelihood at ``p`` and after every iteration."""
+    n = z.size
     zm = p.z_max
-    resid2 = (z_arr - ze) ** 2
-    c_max, c_rand = _p_max(z_arr, p), _p_rand(z_arr, p)
-
-    def dens_hit(sigma: float) -> np.ndarray:
-        return _p_hit(z_arr, ze, BeamParams(zm, sigma, 1.0, 1.0, 0.0, 0.0, 0.0))
-
-    def dens_short(lam: float) -> np.ndarray:
-        return _p_short(z_arr, ze, BeamParams(zm, 1.0, lam, 1.0, 0.0, 0.0, 0.0))
-
-    def q_hit(sigma: float, e: np.ndarray) -> float:
-        """``sum_i e_i ln p_hit(z_i)`` from the log-density (no underflow)."""
-        used = e > 0
-        zu, zeu = z_arr[used], ze[used]
-        norm = special.ndtr((zm - zeu) / sigma) - special.ndtr(-zeu / sigma)
-        logp = -0.5 * (zu - zeu) ** 2 / sigma**2 - math.log(sigma * math.sqrt(2 * math.pi))
-        return float(e[used] @ (logp - np.log(norm)))
-
-    def q_short(lam: float, e: np.ndarray) -> float:
-        """``sum_i e_i ln p_short(z_i)`` (``e_i > 0`` only where ``z_i <= z*_i``)."""
-        used = e > 0
-        logp = math.log(lam) - lam * z_arr[used] - np.log(-np.expm1(-lam * ze[used]))
-        return float(e[used] @ logp)
-
+    resid2 = (z - ze) ** 2
+    c_max, c_rand = _p_max(z, p), _p_rand(z, p)
     w = p.weights
     sigma, lam = p.sigma_hit, p.lambda_short
-    c_hit, c_short = dens_hit(sigma), dens_short(lam)
+    c_hit, c_short = _dens_hit(z, ze, zm, sigma), _dens_short(z, ze, zm, lam)
     history: list[float] = []
     while True:
         weighted = np.stack([w[0] * c_hit, w[1] * c_short, w[2] * c_max, w[3] * c_rand])
@@ -807,7 +824,7 @@ def learn_intrinsic_parameters(
             ll = float(np.log(total).sum())
         history.append(ll)
         if len(history) > n_iter or (
-            len(history) >= 2 and history[-1] - history[-2] <= tol_f * max(1.0, abs(ll))
+            len(history) >= 2 and history[-1] - history[-2] <= tol * max(1.0, abs(ll))
         ):
             break
         # E-step
@@ -818,17 +835,17 @@ def learn_intrinsic_parameters(
         w = s / n
         if s[0] > 0:
             sig_new = math.sqrt(float(e[0] @ resid2) / s[0])
-            sigma = _m_update(sigma, sig_new, lambda v, e0=e[0]: q_hit(v, e0), m_step)
-        if s[1] > 0 and float(e[1] @ z_arr) > 0:
-            lam_new = s[1] / float(e[1] @ z_arr)
-            lam = _m_update(lam, lam_new, lambda v, e1=e[1]: q_short(v, e1), m_step)
-        c_hit, c_short = dens_hit(sigma), dens_short(lam)
+            sigma = _m_update(sigma, sig_new, lambda v, e0=e[0]: _q_hit(v, e0, z, ze, zm), m_step)
+        if s[1] > 0 and float(e[1] @ z) > 0:
+            lam_new = s[1] / float(e[1] @ z)
+            lam = _m_update(lam, lam_new, lambda v, e1=e[1]: _q_short(v, e1, z, ze), m_step)
+        c_hit, c_short = _dens_hit(z, ze, zm, sigma), _dens_short(z, ze, zm, lam)
     w = w / w.sum()
     w_hit, w_short, w_max, w_rand = (float(v) for v in w)
     fitted = BeamParams(
         zm, sigma, lam, w_hit, w_short, w_max, w_rand, max_form=p.max_form, z_small=p.z_small
     )
-    return fitted, np.asarray(history)
+    return fitted, history
 
 
 def _m_update(old: float, new: float, q: Any, m_step: str) -> float:
@@ -1038,12 +1055,17 @@ class _EndPoints:
 
 # The four ways of looking up the factors q of the end points ``uv`` (cells, changed in
 # place), one chosen per call by :func:`_choose_lookup`.
+def _halves(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Views of the column coordinates ``u`` (first half) and rows ``v`` of ``uv``."""
+    m = uv.shape[0] // 2
+    return uv[:m], uv[m:]
+
+
 def _bordered_cells(uv: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """Flat indices of the end points' cells in a table with a one-cell border, the
     points outside the map clipped into the border."""
     rows, cols = shape
-    m = uv.shape[0] // 2
-    u, v = uv[:m], uv[m:]
+    u, v = _halves(uv)
     np.floor(uv, out=uv)
     np.clip(u, -1.0, float(cols), out=u)
     np.clip(v, -1.0, float(rows), out=v)
@@ -1073,8 +1095,7 @@ def _q_direct(
 ) -> np.ndarray:
     """Any field, few end points: the field itself, ``d_cut`` outside the map."""
     rows, cols = shape
-    m = uv.shape[0] // 2
-    u, v = uv[:m], uv[m:]
+    u, v = _halves(uv)
     np.floor(uv, out=uv)
     if uv.size and uv.min() >= 0 and u.max() < cols and v.max() < rows:
         v *= cols
@@ -1096,8 +1117,7 @@ def _q_bilinear(
 ) -> np.ndarray:
     """Bilinear interpolation between cell centres (:func:`_bilinear`), ``d_cut`` outside."""
     rows, cols = shape
-    m = uv.shape[0] // 2
-    u, v = uv[:m], uv[m:]
+    u, v = _halves(uv)
     outside = (u < 0) | (u >= cols) | (v < 0) | (v >= rows)
     u += 1.0  # padded table: the map's cell (0, 0) is (1, 1)
     v += 1.0
@@ -1427,6 +1447,29 @@ def scan_match(
     first scan's end points); the book page "Notation and conventions",
     "Likelihood field".
     """
+    zm, ref, z, a, g0, res, r_max, win, steps, pr = _scan_match_inputs(
+        z_max, scan_ref, scan, angles, guess, resolution, max_range, window, n_grid, params_lf
+    )
+    grid, field, z_use = _reference_field(ref, z, a, res, r_max, zm, pr.z_max)
+    cand, spacing = _search_grid(g0, win, steps, res, r_max)
+    pose, value = _coarse_to_fine(z_use, a, field, grid, pr, cand, spacing)
+    pose[2] = float(_wrap(pose[2]))
+    return pose, value
+
+
+def _scan_match_inputs(
+    z_max: Any,
+    scan_ref: ArrayLike,
+    scan: ArrayLike,
+    angles: ArrayLike,
+    guess: ArrayLike,
+    resolution: Any,
+    max_range: Any,
+    window: ArrayLike,
+    n_grid: Any,
+    params_lf: Any,
+) -> tuple[Any, ...]:
+    """The checked arguments of :func:`scan_match`, in the order of its checks."""
     zm = _scalar(z_max, "z_max")
     if not zm > 0:
         raise ValueError(f"z_max must be > 0 (got {zm})")
@@ -1456,25 +1499,48 @@ def scan_match(
     pr = params_lf if params_lf is not None else LikelihoodFieldParams(zm, 0.05, 0.9, 0.1)
     if not isinstance(pr, LikelihoodFieldParams):
         raise ValueError(f"params_lf must be a LikelihoodFieldParams (got {type(pr).__name__})")
+    return zm, ref, z, a, g0, res, r_max, win, steps, pr
 
+
+def _reference_field(
+    ref: np.ndarray,
+    z: np.ndarray,
+    a: np.ndarray,
+    res: float,
+    r_max: float,
+    zm: float,
+    z_max_lf: float,
+) -> tuple[OccupancyGrid, np.ndarray, np.ndarray]:
+    """The grid of ``ref``'s end points, its distance field, and ``z`` with the readings
+    at or beyond ``r_max`` set to exactly ``z_max_lf`` (skipped)."""
     use = ref < min(r_max, zm)
     if not use.any():
         raise ValueError("scan_ref must have at least one reading below max_range and z_max")
     pts = np.column_stack([ref[use] * np.cos(a[use]), ref[use] * np.sin(a[use])])
     grid = OccupancyGrid.from_points(pts, res, margin=1.0)
-    field = distance_field(grid)
     z_use = np.where(z < r_max, z, np.inf)
-    z_use = np.minimum(z_use, pr.z_max)  # skipped beams: exactly z_max
+    return grid, distance_field(grid), np.minimum(z_use, z_max_lf)
 
-    cand, spacing = _search_grid(g0, win, steps, res, r_max)
-    # coarse to fine: the grid search and a first refinement in a wider field (sigma at
-    # least the grid spacing, so that the best grid point lies in the basin), then the
-    # refinement with the requested sigma
+
+def _coarse_to_fine(
+    z: np.ndarray,
+    a: np.ndarray,
+    field: np.ndarray,
+    grid: OccupancyGrid,
+    pr: LikelihoodFieldParams,
+    cand: np.ndarray,
+    spacing: np.ndarray,
+) -> tuple[np.ndarray, float]:
+    """The best of the candidates ``cand``, refined by Nelder-Mead, and its score.
+
+    The grid search and a first refinement use a wider field (sigma at least the grid
+    spacing, so that the best grid point lies in the basin), the last refinement the
+    requested sigma; a refinement that lowers the score is dropped."""
     coarse = LikelihoodFieldParams(pr.z_max, max(pr.sigma_hit, float(spacing[:2].max())),
                                    pr.w_hit, pr.w_rand)  # fmt: skip
 
     def score(p: np.ndarray, prm: LikelihoodFieldParams) -> float | np.ndarray:
-        return likelihood_field_model(z_use, p, a, field, grid, prm, interpolation="bilinear")
+        return likelihood_field_model(z, p, a, field, grid, prm, interpolation="bilinear")
 
     scores = np.asarray(score(cand, coarse))
     pose = cand[int(np.argmax(scores))]
@@ -1489,10 +1555,7 @@ def scan_match(
         )
         if -float(result.fun) >= start_value:
             pose = np.asarray(result.x, dtype=float)
-    value = float(score(pose, pr))
-    pose = pose.copy()
-    pose[2] = float(_wrap(pose[2]))
-    return pose, value
+    return pose.copy(), float(score(pose, pr))
 
 
 def _search_grid(
@@ -1702,13 +1765,7 @@ def _landmark_detection(
         raise ValueError(f"d_max must be > 0 (got {dm})")
     if np.any(zz[..., 1] < 0):
         raise ValueError("z must have distances d >= 0 (z[..., 1])")
-    try:
-        lead = np.broadcast_shapes(zz.shape[:-1], xp.shape[:-1])
-    except ValueError:
-        raise ValueError(
-            f"z and x must have broadcasting leading shapes (got {zz.shape[:-1]} and "
-            f"{xp.shape[:-1]})"
-        ) from None
+    lead = _leading_shape(zz, xp, "z and x")
     zb = np.broadcast_to(zz, lead + (3,))
     xb = np.broadcast_to(xp, lead + (3,))
     k = _landmark_index(zb[..., 0], m.shape[0], "z[..., 0]")

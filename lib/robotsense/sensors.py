@@ -702,6 +702,19 @@ def simulate_infrared(
     ("The model"); Prorok et al. (2010), Fig. 5(a) (Khepera III infrared range model).
     The noise, offset and overlap parameters are the book's choice.
     """
+    params, d_arr, amb = _infrared_args(d, params, ambient)
+    gen = as_rng(rng)
+    on, off = _infrared_raw(d_arr, amb, params, gen.standard_normal((3,) + d_arr.shape))
+    reading = scalar_or_array(np.maximum(on - off, 0.0))
+    if return_raw:
+        return reading, scalar_or_array(on), scalar_or_array(off)
+    return reading
+
+
+def _infrared_args(
+    d: ArrayLike, params: InfraredParams | None, ambient: ArrayLike | None
+) -> tuple[InfraredParams, np.ndarray, np.ndarray]:
+    """The checked arguments of :func:`simulate_infrared`, ``d`` and ambient broadcast."""
     if params is None:
         params = InfraredParams()
     if not isinstance(params, InfraredParams):
@@ -713,20 +726,20 @@ def simulate_infrared(
         else require_nonnegative(ambient, "ambient")
     )
     d_arr, amb = broadcast(d=d_arr, ambient=amb)
-    gen = as_rng(rng)
-    overlap = np.minimum(1.0, (d_arr / params.d_min) ** 4)
+    return params, d_arr, amb
+
+
+def _infrared_raw(
+    d: np.ndarray, amb: np.ndarray, params: InfraredParams, eps: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The raw readings ``(r_on, r_off)`` of :func:`simulate_infrared` for the noise ``eps``."""
+    overlap = np.minimum(1.0, (d / params.d_min) ** 4)
     with np.errstate(divide="ignore", invalid="ignore"):
-        reflected = np.where(
-            d_arr > 0, params.gain * overlap / np.where(d_arr > 0, d_arr, 1.0) ** 2, 0.0
-        )
-    eps = gen.standard_normal((3,) + d_arr.shape)
+        reflected = np.where(d > 0, params.gain * overlap / np.where(d > 0, d, 1.0) ** 2, 0.0)
     on = reflected * (1.0 + params.noise_rel * eps[0]) + params.offset + amb
     on = np.clip(on + params.noise_std * eps[1], 0.0, params.adc_max)
     off = np.clip(amb + params.noise_std * eps[2], 0.0, params.adc_max)
-    reading = scalar_or_array(np.maximum(on - off, 0.0))
-    if return_raw:
-        return reading, scalar_or_array(on), scalar_or_array(off)
-    return reading
+    return on, off
 
 
 # --------------------------------------------------------------------------- sonar

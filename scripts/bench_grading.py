@@ -7,7 +7,7 @@ Usage (from the repository root, with the environment made by ``make env``)::
 
 What is measured, in a temporary folder (nothing in the repository is touched):
 
-1. a course is built the way the tests build it (``tests/autograde_helpers.py``):
+1. a course is built the way the tests build it (:mod:`robotsense.course.classbuild`):
    ``nbgrader_config.py`` and ``solutions/<assignment>/`` are copied and
    ``nbgrader generate_assignment`` writes the release and the gradebook;
 2. a class of ``--students`` submissions, students ``s001``, ``s002``, ... in a fixed
@@ -51,11 +51,21 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "tests"))
+import nbformat
 
-import nbformat  # noqa: E402
-from autograde_helpers import fill_release, generate_script, notebook_path  # noqa: E402
+from robotsense.course.classbuild import (
+    fill_release,
+    generate,
+    notebook_path,
+    scratch_course,
+    write_class,
+)
+from robotsense.course.layout import Course, nbgrader_env
+
+ROOT = Path(__file__).resolve().parent.parent
+# The banks of wrong implementations are the tests' data (tests/wrong_NN_topic.py, gathered
+# by tests/wrong_implementations.py); only they are read from tests/, nothing else of it.
+sys.path.insert(0, str(ROOT / "tests"))
 from wrong_implementations import BANK  # noqa: E402
 
 VENV_BIN = ROOT / ".venv" / "bin"
@@ -84,11 +94,9 @@ PHASES = (
 
 
 def _env() -> dict[str, str]:
-    env = dict(os.environ)
-    env["PATH"] = f"{VENV_BIN}{os.pathsep}{env.get('PATH', '')}"
-    env["MPLBACKEND"] = "Agg"
-    env["PYDEVD_DISABLE_FILE_VALIDATION"] = "1"
-    return env
+    # the programs timed are those of VENV_BIN, so it comes first on PATH; the headless
+    # variables are forced: a benchmark must not depend on the caller's shell
+    return nbgrader_env(bin_folder=VENV_BIN, force_headless=True)
 
 
 def _machine() -> str:
@@ -146,16 +154,11 @@ def make_template(tmp: Path, assignment: str, students: int) -> tuple[Path, dict
 
     Returns the course folder and ``{student: kind}``.
     """
-    from nbgrader.api import Gradebook
-
-    script = generate_script()
-    course = script.build_course(tmp / "template", ROOT)
-    for other in (course / script.SOLUTIONS).iterdir():  # only the benchmarked assignment
-        if other.name != assignment:
-            shutil.rmtree(other) if other.is_dir() else other.unlink()
-    script.generate(course, [assignment])
-    source_path = notebook_path(course, script.SOLUTIONS, assignment)
-    release_path = notebook_path(course, script.EXERCISES, assignment)
+    course = scratch_course(tmp / "template", ROOT, only=[assignment])
+    generate(course, [assignment])
+    folders = Course(course)
+    source_path = notebook_path(course, folders.source_dir.name, assignment)
+    release_path = notebook_path(course, folders.release_dir.name, assignment)
     source = nbformat.read(source_path, as_version=4)
     release = nbformat.read(release_path, as_version=4)
     notebooks = {"right": fill_release(release, source), "blank": release}
@@ -165,13 +168,7 @@ def make_template(tmp: Path, assignment: str, students: int) -> tuple[Path, dict
         )
     cycle = kinds(assignment)
     who = {s: cycle[i % len(cycle)] for i, s in enumerate(student_ids(students))}
-    for student, kind in who.items():
-        folder = course / "submitted" / student / assignment
-        folder.mkdir(parents=True)
-        nbformat.write(notebooks[kind], folder / release_path.name)
-    with Gradebook(f"sqlite:///{course / 'gradebook.db'}") as gb:
-        for student in who:
-            gb.update_or_create_student(student)
+    write_class(course, assignment, {student: notebooks[kind] for student, kind in who.items()})
     return course, who
 
 
@@ -269,9 +266,9 @@ def measure_floor(course: Path, assignment: str, kernels: int = 3) -> float:
     from nbclient import NotebookClient
 
     os.environ.setdefault("MPLBACKEND", "Agg")
-    script = generate_script()
-    source = notebook_path(course, script.SOLUTIONS, assignment)
-    release = notebook_path(course, script.EXERCISES, assignment).parent
+    folders = Course(course)
+    source = notebook_path(course, folders.source_dir.name, assignment)
+    release = notebook_path(course, folders.release_dir.name, assignment).parent
     samples = []
     for _ in range(kernels):
         nb = nbformat.read(source, as_version=4)

@@ -30,6 +30,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from robotsense.course.layout import Course, assignments, nbgrader_env
+
 ROOT = Path(__file__).resolve().parent.parent
 IGNORE = shutil.ignore_patterns(
     ".venv",
@@ -48,10 +50,8 @@ IGNORE = shutil.ignore_patterns(
 
 
 def _env(venv_bin: Path) -> dict[str, str]:
-    env = dict(os.environ)
-    env["PATH"] = f"{venv_bin}{os.pathsep}{env['PATH']}"
-    env["MPLBACKEND"] = "Agg"
-    return env
+    # the programs timed are those of venv_bin; headless forced (not the caller's shell)
+    return nbgrader_env(bin_folder=venv_bin, force_headless=True)
 
 
 def _timed(cmd: list[str], cwd: Path, env: dict[str, str]) -> float:
@@ -94,14 +94,14 @@ def measure_autograde(tmp: Path, venv_bin: Path, students: int) -> float:
     work = _copy_tree(tmp)
     env = _env(venv_bin)
     nbgrader = str(venv_bin / "nbgrader")
-    assignments = sorted(p.name for p in (work / "solutions").iterdir() if p.is_dir())
-    for assignment in assignments:
+    names, source = assignments(work), Course(work).source_dir
+    for assignment in names:
         for k in range(students):
             dest = work / "submitted" / f"student{k:03d}" / assignment
             dest.mkdir(parents=True)
-            for nb in (work / "solutions" / assignment).glob("*.ipynb"):
+            for nb in (source / assignment).glob("*.ipynb"):
                 shutil.copy(nb, dest / nb.name)
-    for assignment in assignments:
+    for assignment in names:
         subprocess.run(
             [nbgrader, "db", "assignment", "add", assignment],
             cwd=work,
@@ -125,9 +125,9 @@ def measure_autograde(tmp: Path, venv_bin: Path, students: int) -> float:
             capture_output=True,
         )
     total = 0.0
-    for assignment in assignments:
+    for assignment in names:
         total += _timed([nbgrader, "autograde", assignment, "--force"], work, env)
-    return total / (students * len(assignments))
+    return total / (students * len(names))
 
 
 def main(argv: list[str] | None = None) -> int:

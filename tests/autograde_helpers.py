@@ -3,9 +3,10 @@
 A grading run here is what an instructor does, in a temporary folder:
 
 1. :func:`generated_course` copies ``nbgrader_config.py`` and ``solutions/`` into a
-   temporary folder and runs ``nbgrader generate_assignment`` there with the logic of
-   ``scripts/generate_exercises.py`` (the gradebook learns the test cells and their
-   points); :func:`make_course` gives each test module its own copy;
+   temporary folder and runs ``nbgrader generate_assignment`` there with
+   :mod:`robotsense.course.classbuild`, the code ``scripts/generate_exercises.py`` runs
+   (the gradebook learns the test cells and their points); :func:`make_course` gives each
+   test module its own copy;
 2. :func:`autograde` writes each fake student's notebook to
    ``submitted/<student>/<assignment>/``, adds the students to the gradebook, runs
    ``nbgrader autograde`` once for all of them, and reads every test cell's score back
@@ -14,69 +15,60 @@ A grading run here is what an instructor does, in a temporary folder:
 
 Submissions are made from the release notebook: :func:`fill_release` puts the correct
 solution (the source cell without its ``### BEGIN/END SOLUTION`` lines) or a given wrong
-source into each solution cell, as a student would.
+source into each solution cell, as a student would. It and the other cell helpers
+(:func:`nbgrader_meta`, :func:`solution_cells`, ...) live in
+:mod:`robotsense.course.classbuild` and are imported from there (re-exported here), and the
+environment of every nbgrader run is :func:`robotsense.course.layout.nbgrader_env`.
 """
 
 from __future__ import annotations
 
 import ast
 import atexit
-import copy
 import functools
-import importlib.util
 import inspect
-import os
 import re
 import shutil
-import subprocess
-import sys
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import ModuleType
+from types import SimpleNamespace
 
 import nbformat
 from wrong_bank import Wrong
 from wrong_implementations import BANK
 
+from robotsense.course import classbuild
+from robotsense.course.classbuild import (  # noqa: F401  (re-exported for the tests)
+    SOLUTION_MARKERS,
+    defined_function,
+    fill_release,
+    is_solution_cell,
+    nbgrader_meta,
+    notebook_path,
+    solution_cells,
+    strip_solution_markers,
+)
+from robotsense.course.layout import Course, NbgraderResult, assignments
+
 ROOT = Path(__file__).resolve().parent.parent
-SOLUTION_MARKERS = ("### BEGIN SOLUTION", "### END SOLUTION")
 
 
-def generate_script() -> ModuleType:
-    """``scripts/generate_exercises.py`` as a module (the logic the exercises come from)."""
-    path = ROOT / "scripts" / "generate_exercises.py"
-    spec = importlib.util.spec_from_file_location("generate_exercises", path)
-    module = importlib.util.module_from_spec(spec)
-    assert spec.loader is not None
-    spec.loader.exec_module(module)
-    return module
+def generate_script() -> SimpleNamespace:
+    """The old interface of the exercise generator, now over :mod:`robotsense.course.classbuild`.
+
+    No script is loaded. Kept only for ``tests/test_course_cluster.py``, which calls
+    ``build_course(dest, root)`` and ``generate(course, ids)`` on it; new code calls
+    :func:`classbuild.scratch_course` and :func:`classbuild.generate`.
+    """
+    return SimpleNamespace(build_course=classbuild.scratch_course, generate=classbuild.generate)
 
 
-def nbgrader_env() -> dict[str, str]:
-    """Environment of nbgrader runs: the venv first on PATH (alembic, jupyter, kernel)."""
-    env = dict(os.environ)
-    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
-    env["MPLBACKEND"] = "Agg"
-    env["PYDEVD_DISABLE_FILE_VALIDATION"] = "1"
-    return env
-
-
-def run_nbgrader(args: list[str], course: Path) -> subprocess.CompletedProcess:
-    """Run ``nbgrader <args>`` in ``course``; raise with its output if it fails."""
-    result = subprocess.run(
-        ["nbgrader", *args, "--log-level=WARN"],
-        cwd=course,
-        env=nbgrader_env(),
-        capture_output=True,
-        text=True,
-        check=False,
-    )
-    if result.returncode != 0:
-        raise RuntimeError(
-            f"nbgrader {' '.join(args)} failed ({result.returncode}):\n"
-            f"{result.stdout}\n{result.stderr}"
-        )
+def run_nbgrader(args: list[str], course: Path) -> NbgraderResult:
+    """Run ``nbgrader <args>`` in ``course``; raise with its log if it fails."""
+    result = Course(course).run_nbgrader([*args, "--log-level=WARN"])
+    if not result.ok:
+        raise RuntimeError(f"nbgrader {' '.join(args)} failed ({result.returncode}):\n{result.log}")
     return result
 
 
@@ -89,11 +81,10 @@ def generated_course() -> tuple[Path, dict[str, dict[str, bytes]]]:
     it returns the course folder (never modify it: copy it with :func:`make_course`) and
     the release files nbgrader wrote, ``{assignment: {name: bytes}}``.
     """
-    script = generate_script()
     tmp = Path(tempfile.mkdtemp(prefix="robotsense-course-"))
     atexit.register(shutil.rmtree, tmp, True)
-    course = script.build_course(tmp / "course", ROOT)
-    released = script.generate(course, script.assignments(ROOT))
+    course = classbuild.scratch_course(tmp / "course", ROOT)
+    released = classbuild.generate(course, assignments(ROOT))
     return course, released
 
 
@@ -103,73 +94,15 @@ def make_course(course: Path) -> Path:
     return course
 
 
-def notebook_path(root: Path, folder: str, assignment: str) -> Path:
-    """The one notebook of ``<root>/<folder>/<assignment>/``."""
-    (path,) = sorted((root / folder / assignment).glob("*.ipynb"))
-    return path
-
-
 # ----------------------------------------------------------------------------- cells
-def nbgrader_meta(cell) -> dict:
-    return cell.get("metadata", {}).get("nbgrader", {})
-
-
-def is_solution_cell(cell) -> bool:
-    return cell.cell_type == "code" and bool(nbgrader_meta(cell).get("solution"))
-
-
 def is_test_cell(cell) -> bool:
     meta = nbgrader_meta(cell)
     return cell.cell_type == "code" and bool(meta.get("grade")) and not meta.get("solution")
 
 
-def defined_function(source: str) -> str | None:
-    """The name in the leading ``def name(`` of a solution cell, else None."""
-    match = re.match(r"def ([A-Za-z_]\w*)\(", source)
-    return match.group(1) if match else None
-
-
-def solution_cells(nb) -> dict[str, nbformat.NotebookNode]:
-    """Solution cells of a notebook by the function they define."""
-    cells = {}
-    for cell in nb.cells:
-        if is_solution_cell(cell):
-            name = defined_function(cell.source)
-            assert name, f"solution cell {nbgrader_meta(cell).get('grade_id')} has no def"
-            cells[name] = cell
-    return cells
-
-
 def graded_test_cells(nb) -> dict[str, nbformat.NotebookNode]:
     """Graded test cells by grade_id."""
     return {nbgrader_meta(c)["grade_id"]: c for c in nb.cells if is_test_cell(c)}
-
-
-def strip_solution_markers(source: str) -> str:
-    """A solution cell as a student would write it: the markers' lines removed."""
-    lines = [ln for ln in source.split("\n") if ln.strip() not in SOLUTION_MARKERS]
-    return "\n".join(lines)
-
-
-def fill_release(release_nb, source_nb, overrides: dict[str, str] | None = None):
-    """A copy of the release notebook with every solution cell answered.
-
-    ``overrides`` maps a function name to the source to put into its cell (a wrong
-    implementation); every other solution cell gets the correct solution.
-    """
-    overrides = dict(overrides or {})
-    correct = {
-        name: strip_solution_markers(cell.source)
-        for name, cell in solution_cells(source_nb).items()
-    }
-    nb = copy.deepcopy(release_nb)
-    cells = solution_cells(nb)
-    unknown = set(overrides) - set(cells)
-    if unknown:
-        raise KeyError(f"no solution cell defines {sorted(unknown)}")
-    for name, cell in cells.items():
-        cell.source = overrides.get(name, correct[name])
-    return nb
 
 
 # ----------------------------------------------------------------------------- grading
@@ -223,13 +156,7 @@ def autograde(course: Path, assignment: str, submissions: dict) -> dict[str, Stu
     release = notebook_path(course, "exercises", assignment)
     notebook_id = release.stem
     db_url = f"sqlite:///{course / 'gradebook.db'}"
-    with Gradebook(db_url) as gb:
-        for student in submissions:
-            gb.update_or_create_student(student)
-    for student, nb in submissions.items():
-        folder = course / "submitted" / student / assignment
-        folder.mkdir(parents=True, exist_ok=True)
-        nbformat.write(nb, folder / release.name)
+    classbuild.write_class(course, assignment, submissions)
     run_nbgrader(["autograde", assignment, "--force"], course)
 
     results = {}

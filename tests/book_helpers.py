@@ -21,7 +21,6 @@ import re
 import shutil
 import sqlite3
 import subprocess
-import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -29,6 +28,8 @@ from html.parser import HTMLParser
 from pathlib import Path
 
 import yaml
+
+from robotsense.course.layout import bin_dir, nbgrader_env
 
 ROOT = Path(os.environ.get("BOOK_SOURCE", Path(__file__).resolve().parents[1])).resolve()
 
@@ -99,7 +100,7 @@ class Book:
 
 def jupyter_book() -> str:
     """The jupyter-book program of the running environment."""
-    here = Path(sys.executable).with_name("jupyter-book")
+    here = Path(bin_dir()) / "jupyter-book"
     if here.exists():
         return str(here)
     found = shutil.which("jupyter-book")
@@ -109,12 +110,13 @@ def jupyter_book() -> str:
 
 
 def build_env() -> dict[str, str]:
-    """Environment of a build: the running interpreter's bin first (kernels, tools)."""
-    env = dict(os.environ)
-    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
-    env.setdefault("MPLBACKEND", "Agg")
-    env["PYDEVD_DISABLE_FILE_VALIDATION"] = "1"
-    return env
+    """Environment of a build: the one of every nbgrader or jupyter-book subprocess.
+
+    The running interpreter's bin first on PATH (kernels, tools); ``MPLBACKEND=Agg`` and
+    ``PYDEVD_DISABLE_FILE_VALIDATION=1`` only where the shell sets neither (not forced: a
+    developer may build the book with another matplotlib backend on purpose).
+    """
+    return nbgrader_env()
 
 
 def run_build(src: Path, extra: tuple[str, ...] = ()) -> BuildResult:

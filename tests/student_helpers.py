@@ -40,7 +40,11 @@ def skip_or_fail(message: str) -> None:
 
 
 def clean_env(venv: Path, home: Path) -> dict[str, str]:
-    """The environment of a student's shell with the venv activated: nothing of ours."""
+    """The environment of a student's shell with the venv activated: nothing of ours.
+
+    Built from nothing on purpose, not from :func:`robotsense.course.layout.nbgrader_env`
+    (which starts from this process's environment and the instructor's venv).
+    """
     env = {
         "PATH": f"{venv / 'bin'}:/usr/local/bin:/usr/bin:/bin",
         "HOME": str(home),

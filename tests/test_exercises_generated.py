@@ -1,8 +1,8 @@
 """The committed student notebooks are exactly what nbgrader generates from solutions/.
 
-The release is regenerated in a temporary course with the logic of
-``scripts/generate_exercises.py`` (shared with the autograding tests, see
-``autograde_helpers.generated_course``) and compared byte for byte: nbgrader's output has
+The release is regenerated in a temporary course with :mod:`robotsense.course.classbuild`,
+the code ``scripts/generate_exercises.py`` runs (shared with the autograding tests, see
+``autograde_helpers.generated_course``), and compared byte for byte: nbgrader's output has
 no volatile field (no timestamp; cell ids and checksums are computed from the sources),
 so nothing is ignored. Then the release must hold no solution and no hidden test, and
 every graded cell must keep its id and points.
@@ -19,7 +19,6 @@ from autograde_helpers import (
     HIDDEN_MARKER,
     ROOT,
     SOLUTION_MARKERS,
-    generate_script,
     generated_course,
     is_solution_cell,
     nbgrader_meta,
@@ -28,8 +27,10 @@ from autograde_helpers import (
 )
 from traitlets.config.loader import PyFileConfigLoader
 
-SCRIPT = generate_script()
-ASSIGNMENTS = SCRIPT.assignments(ROOT)
+from robotsense.course.classbuild import scratch_course
+from robotsense.course.layout import assignments
+
+ASSIGNMENTS = assignments(ROOT)
 STUB = ["# YOUR CODE HERE", "raise NotImplementedError()"]
 MARKERS = ["BEGIN SOLUTION", "END SOLUTION", "BEGIN HIDDEN TESTS", "END HIDDEN TESTS"]
 
@@ -144,7 +145,7 @@ def test_solution_folders_hold_only_notebooks():
 
 @pytest.mark.slow
 def test_release_copies_no_other_file_of_the_sources(tmp_path):
-    course = SCRIPT.build_course(tmp_path / "course", ROOT)
+    course = scratch_course(tmp_path / "course", ROOT)
     folder = course / "solutions" / "01_sensors"
     extras = [
         "answers.py",

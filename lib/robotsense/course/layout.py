@@ -4,6 +4,10 @@ Everything here reads the course; nothing runs a notebook. nbgrader is always st
 the running interpreter (``python -m nbgrader`` by :meth:`Course.run_nbgrader`, the autograde
 worker of :mod:`.autograde`), in the course directory, with the interpreter's ``bin`` folder
 first on ``PATH`` (nbgrader runs ``alembic`` as a program when it creates a gradebook).
+
+Two things have their one definition here, for the course's steps, the scripts and the
+tests alike: the environment of every nbgrader or jupyter-book subprocess
+(:func:`nbgrader_env`) and the list of assignments (:func:`assignments`).
 """
 
 from __future__ import annotations
@@ -14,9 +18,10 @@ import re
 import signal
 import subprocess
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # pragma: no cover - nbgrader is imported where it is used
@@ -50,20 +55,48 @@ def bin_dir() -> str:
     return os.path.dirname(os.path.abspath(sys.executable))
 
 
-def nbgrader_env(base: dict[str, str] | None = None) -> dict[str, str]:
-    """Environment for nbgrader: the interpreter's ``bin`` first on PATH, a headless backend.
+#: What every nbgrader or jupyter-book subprocess gets: matplotlib off any display, and
+#: debugpy's start-up warning ("frozen modules") off the kernel's stderr.
+HEADLESS: Mapping[str, str] = MappingProxyType(
+    {"MPLBACKEND": "Agg", "PYDEVD_DISABLE_FILE_VALIDATION": "1"}
+)
 
-    ``alembic`` and the Jupyter kernel are found on PATH; ``MPLBACKEND=Agg`` keeps matplotlib
-    off any display and ``PYDEVD_DISABLE_FILE_VALIDATION=1`` keeps debugpy's start-up warning
-    off the kernel's stderr (both only when not already set).
+
+def nbgrader_env(
+    base: Mapping[str, str] | None = None,
+    *,
+    bin_folder: str | os.PathLike[str] | None = None,
+    force_headless: bool = False,
+) -> dict[str, str]:
+    """Environment of a subprocess that runs nbgrader or jupyter-book (and their kernels).
+
+    The one place that sets it up: the course's steps, the tests, the scripts and the
+    book's build all use it. ``alembic`` (run by nbgrader when it creates a gradebook),
+    ``jupyter`` and the kernel are found on PATH, so ``bin_folder`` comes first on it.
+
+    Parameters
+    ----------
+    base : mapping, optional
+        The environment to start from (default: this process's ``os.environ``); not
+        modified.
+    bin_folder : path, optional
+        The folder put first on PATH (default: :func:`bin_dir`, the running interpreter's
+        ``bin``); not added again when it is first already.
+    force_headless : bool
+        Set the variables of :data:`HEADLESS` even when ``base`` sets them otherwise (the
+        tests and benchmarks, which must not depend on the caller's shell). By default
+        they are set only when missing, so an instructor's own choice wins.
     """
     env = dict(os.environ if base is None else base)
     path = env.get("PATH", "")
-    first = bin_dir()
+    first = bin_dir() if bin_folder is None else os.fspath(bin_folder)
     if path.split(os.pathsep)[0] != first:
         env["PATH"] = first + (os.pathsep + path if path else "")
-    env.setdefault("MPLBACKEND", "Agg")
-    env.setdefault("PYDEVD_DISABLE_FILE_VALIDATION", "1")
+    for key, value in HEADLESS.items():
+        if force_headless:
+            env[key] = value
+        else:
+            env.setdefault(key, value)
     return env
 
 
@@ -328,3 +361,14 @@ class Course:
             log = result.log
             sys.stderr.write(log if log.endswith("\n") else log + "\n")
         return result
+
+
+def assignments(root: str | os.PathLike[str]) -> list[str]:
+    """The assignment ids of the course directory ``root``, sorted.
+
+    The one list of assignments (``course``'s steps, the scripts and the tests use it): the
+    sub-folders of the source folder of ``root``'s nbgrader configuration (``solutions/``
+    here) that hold a notebook, hidden folders left out (:meth:`Course.assignments`).
+    Raises :class:`CourseError` when ``root`` is no course directory.
+    """
+    return Course(root).assignments()

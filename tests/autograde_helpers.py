@@ -32,7 +32,6 @@ import shutil
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import SimpleNamespace
 
 import nbformat
 from wrong_bank import Wrong
@@ -52,16 +51,6 @@ from robotsense.course.classbuild import (  # noqa: F401  (re-exported for the t
 from robotsense.course.layout import Course, NbgraderResult, assignments
 
 ROOT = Path(__file__).resolve().parent.parent
-
-
-def generate_script() -> SimpleNamespace:
-    """The old interface of the exercise generator, now over :mod:`robotsense.course.classbuild`.
-
-    No script is loaded. Kept only for ``tests/test_course_cluster.py``, which calls
-    ``build_course(dest, root)`` and ``generate(course, ids)`` on it; new code calls
-    :func:`classbuild.scratch_course` and :func:`classbuild.generate`.
-    """
-    return SimpleNamespace(build_course=classbuild.scratch_course, generate=classbuild.generate)
 
 
 def run_nbgrader(args: list[str], course: Path) -> NbgraderResult:

@@ -39,11 +39,12 @@ import nbformat
 import pytest
 from autograde_helpers import (
     fill_release,
-    generate_script,
     notebook_path,
     source_notebook,
 )
 from wrong_implementations import BANK
+
+from robotsense.course import classbuild
 
 distributed = pytest.importorskip(
     "distributed", reason="dask distributed is not installed (pip install -e '.[cluster]')"
@@ -214,9 +215,8 @@ def finish(proc: subprocess.Popen) -> tuple[int, str, str]:
 @pytest.fixture(scope="module")
 def class_course(tmp_path_factory) -> Path:
     """A course with 01_sensors released and six hand-ins in ``submitted/``."""
-    script = generate_script()
-    course = script.build_course(tmp_path_factory.mktemp("class") / "course", ROOT)
-    script.generate(course, [ASSIGNMENT])
+    course = classbuild.scratch_course(tmp_path_factory.mktemp("class") / "course", ROOT)
+    classbuild.generate(course, [ASSIGNMENT])
     release_file = notebook_path(course, "exercises", ASSIGNMENT)
     release = nbformat.read(release_file, as_version=4)
     source = source_notebook(ASSIGNMENT)

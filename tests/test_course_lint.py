@@ -267,7 +267,12 @@ LIBRARY_EXAMPLES: dict[str, list[tuple[tuple[str, ...], tuple[str, ...]]]] = {
         # precomputed in one cell, looked up in the graded function
         (
             ("from robotsense import sensors", "ANS = {'sonar': sensors.classify_sensor('sonar')}"),
-            ("from robotsense import sensors", "reading = sensors.simulate_sonar([1.0], rng=1)"),
+            ("from robotsense import sensors", "p = sensors.SonarParams(temperature_c=25.0)"),
+        ),
+        # another function of the graded function's module: the grader withholds it too
+        (
+            ("from robotsense import sensors", "a, b = sensors.quadrature_signals([0, 1, 2])"),
+            ("from robotsense import distributions", "p = distributions.prob_normal(0.0, 1.0)"),
         ),
         (("from robotsense.sensors import SENSOR_CLASSES",), ("from robotsense import datasets",)),
         (("import robotsense.sensors as s", "t = dict(s.SENSOR_CLASSES)"), ("import numpy as s",)),
@@ -281,12 +286,15 @@ LIBRARY_EXAMPLES: dict[str, list[tuple[tuple[str, ...], tuple[str, ...]]]] = {
     ],
     "library-function": [
         (
-            ("from robotsense import sensors", "K = [sensors.tof_time]"),
-            ("from robotsense import sensors", "t = sensors.tof_time(1.0, 343.0)"),
+            ("from robotsense import distributions", "K = [distributions.prob_normal]"),
+            ("from robotsense import distributions", "t = distributions.prob_normal(0.0, 1.0)"),
         ),
         (
-            ("from robotsense.sensors import tof_time", "g = functools.partial(tof_time)"),
-            ("from robotsense.sensors import tof_time", "x = tof_time(1.0, 343.0)"),
+            (
+                "from robotsense.distributions import prob_normal",
+                "g = functools.partial(prob_normal)",
+            ),
+            ("from robotsense.distributions import prob_normal", "x = prob_normal(0.0, 1.0)"),
         ),
     ],
     "graded-rebind": [

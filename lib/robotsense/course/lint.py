@@ -46,10 +46,12 @@ magic                 IPython magics and shell escapes (``%%time``, ``!ls``,
 pickle                loading pickled objects (``allow_pickle=...``)
 format-attribute      format strings that read attributes (``"{0.__class__}".format(x)``)
 dunder-string         a string naming an internal (``update_wrapper(f, g, ("__code__",))``)
-library-answer        anywhere in the notebook, the library's function of a graded task's name
-                      or a table of its module (``sensors.classify_sensor``,
-                      ``sensors.SENSOR_CLASSES``): answers computed with it in another cell
-                      and looked up later are the library's work
+library-answer        anywhere in the notebook, the library's function of a graded task's name,
+                      or what the grading kernel withholds with it (the other functions and
+                      the tables of its module, ``sensors.classify_sensor``,
+                      ``sensors.SENSOR_CLASSES``, ``sensors.quadrature_signals``): answers
+                      computed with it in another cell and looked up later are the
+                      library's work, and in the grader it raises ``Withheld``
 library-module        a module of the library passed on (``x = sensors``, ``f(sensors)``):
                       only ``module.name`` can be read statically
 library-function      a function of the library used as a value (``[sensors.tof_time]``,
@@ -103,7 +105,8 @@ RULES: dict[str, str] = {
     "format-attribute": "a format string that reads attributes",
     "dunder-string": "a string naming an interpreter internal (to reach it by name)",
     "library-answer": "uses the library's own answer to a graded task (its function of the "
-    "same name or one of that module's tables), anywhere in the notebook",
+    "same name, or another function or a table of that module: the grader withholds them), "
+    "anywhere in the notebook",
     "library-module": "passes a module of the library on (only `module.name` is allowed)",
     "library-function": "passes a function of the library on as a value (only calls "
     "`module.f(...)` are allowed: what a graded function calls must be visible)",
@@ -450,7 +453,24 @@ def _library_answers(graded: Iterable[str]) -> dict[int, str]:
         for attr, value in names.items():
             if not attr.startswith("_") and _is_table(value):
                 answers.setdefault(id(value), f"{modname}.{attr}")
+    for dotted, value in _withheld_objects(frozenset(graded)):
+        answers.setdefault(id(value), dotted)
     return answers
+
+
+@functools.lru_cache(maxsize=8)
+def _withheld_objects(graded: frozenset[str]) -> tuple[tuple[str, Any], ...]:
+    """What the grading kernel's library withholds for ``graded`` (:mod:`.redact`), as
+    ``(dotted name, object)``: using it would work at home and fail in the grader."""
+    from .redact import package_dir, withheld
+
+    found = []
+    for modname, name in sorted(withheld(graded, package_dir())):
+        module = _library_modules().get(modname) or sys.modules.get(modname)
+        value = getattr(module, name, None) if module is not None else None
+        if callable(value) or _is_table(value):
+            found.append((f"{modname}.{name}", value))
+    return tuple(found)
 
 
 def _is_library_function(value: Any) -> bool:

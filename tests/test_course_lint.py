@@ -215,10 +215,12 @@ def test_every_course_notebook_passes(path):
 def test_solution_notebooks_were_read(path):
     """The check reads the solution cells (a check that reads nothing passes everything)."""
     nb = nbformat.read(path, as_version=4)
-    checked = [c for c in nb.cells if lint._checked(c)]
+    student = lint._student_code(nb.cells)
+    checked = [c for i, c in enumerate(nb.cells) if i in student]
     assert any("def " in c.source for c in checked)
     broken = json.loads(json.dumps(nb))
-    solution = next(c for c in broken["cells"] if lint._checked(c) and "def " in c["source"])
+    solution = next(c for c in checked if "def " in c.source)
+    solution = broken["cells"][nb.cells.index(solution)]
     solution["source"] += "\nimport sys\n"
     assert [f.rule for f in lint_cells(broken["cells"])] == ["import"]
 
@@ -234,10 +236,11 @@ def test_every_wrong_implementation_of_the_banks_passes():
         nb = nbformat.read(REPO / "solutions" / assignment / f"{assignment}.ipynb", 4)
         for wrong in bank:
             cells = json.loads(json.dumps(nb))["cells"]
+            student = lint._student_code(cells)
             solution = next(
                 c
-                for c in cells
-                if lint._checked(c) and c["source"].lstrip().startswith(f"def {wrong.function}(")
+                for i, c in enumerate(cells)
+                if i in student and c["source"].lstrip().startswith(f"def {wrong.function}(")
             )
             solution["source"] = wrong.source
             rules = {f.rule for f in lint_cells(cells)}
@@ -366,7 +369,10 @@ def test_only_what_the_test_cells_check_is_an_answer():
     assert [f.rule for f in lint_cells(renamed)] == ["library-answer"]
 
 
-def test_test_cells_and_locked_cells_are_the_instructors():
+def test_test_cells_are_the_instructors_and_locked_cells_only_as_released():
+    """A locked cell's metadata is the student's to forge: it is checked unless its source
+    is one of the release's (the grader passes those); a test cell runs in the trusted
+    process, so the first of each grade id is not the student's code."""
     cells = [
         nbformat.v4.new_code_cell("import sys"),
         nbformat.v4.new_code_cell("import sys"),
@@ -378,7 +384,7 @@ def test_test_cells_and_locked_cells_are_the_instructors():
     cells[1].metadata["nbgrader"] = {"locked": True, "solution": False, "grade_id": "l"}
     cells[2].metadata["nbgrader"] = {"grade": False, "solution": True, "grade_id": "s"}
     found = lint_cells(cells)
-    assert [(f.cell, f.rule) for f in found] == [(3, "import"), (4, "import")]
+    assert [(f.cell, f.rule) for f in found] == [(2, "import"), (3, "import"), (4, "import")]
     assert lint_cells(cells, release_sources=["import sys"]) == []
 
 
@@ -432,3 +438,29 @@ def test_the_grader_turns_findings_into_the_tampering_text():
     assert GuardedExecute._lint(nb) is None
     nb.cells[1].source += "\n"
     assert GuardedExecute._lint(nb).startswith("builtin in cell 2 line 1")
+
+
+def test_the_students_check_agrees_with_the_grader_on_cells_that_claim_to_be_the_instructors():
+    """The grader's repair makes a new cell that says it is locked, a copy of the locked
+    imports cell and a second copy of a test cell (JupyterLab's "duplicate cell" keeps the
+    metadata) the student's code; the student's check must read them the same way, or it
+    says "passes" to a notebook the grader refuses."""
+    path = REPO / "exercises" / "01_sensors" / "01_sensors.ipynb"
+    nb = json.loads(path.read_text())
+    locked = next(
+        c
+        for c in nb["cells"]
+        if c["metadata"].get("nbgrader", {}).get("locked")
+        and not c["metadata"]["nbgrader"].get("grade")
+    )
+    test = next(c for c in nb["cells"] if lint.is_test_cell(c))
+    assert lint.lint_cells(nb["cells"]) == []
+    claims = json.loads(json.dumps(locked))
+    claims["source"] = "import os"
+    claims["metadata"]["nbgrader"]["grade_id"] = "my_own_locked"
+    copy_of_locked = json.loads(json.dumps(locked))
+    copy_of_locked["source"] = "".join(locked["source"]) + "\nimport sys"
+    second_test = json.loads(json.dumps(test))
+    for extra in (claims, copy_of_locked, second_test):
+        cells = [*nb["cells"], extra]
+        assert lint.lint_cells(cells), "".join(extra["source"])[:60]

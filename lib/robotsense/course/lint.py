@@ -949,15 +949,23 @@ def _check(tree: ast.AST, library: _Library) -> list[tuple[str, int, str]]:
 
 
 # ============================================================================ a notebook
-def _checked(cell: Any) -> bool:
-    """Whether a cell is the student's code: a code cell that is neither a test cell nor a
-    locked cell of the release (nbgrader restores those from the gradebook)."""
-    if cell.get("cell_type") != "code":
-        return False
-    meta = cell.get("metadata", {}).get("nbgrader", {})
-    if not isinstance(meta, dict) or meta.get("solution"):
-        return True
-    return not (meta.get("grade") or meta.get("locked"))
+def _student_code(cells: Sequence[Any]) -> set[int]:
+    """Indices of the cells that are the student's code, as ``course grade`` sees them
+    after its repair (:func:`.intake.restructure`): every code cell but the first test
+    cell of each grade id. A cell that says it is locked is checked (the release's own
+    locked cells pass; a copy of one, or a new cell claiming it, is the student's), and so
+    is a second test cell with a grade id seen before (a duplicated cell)."""
+    out, seen = set(), set()
+    for index, cell in enumerate(cells):
+        if not isinstance(cell, dict) or cell.get("cell_type") != "code":
+            continue
+        if is_test_cell(cell):
+            grade_id = cell.get("metadata", {}).get("nbgrader", {}).get("grade_id")
+            if not isinstance(grade_id, str) or grade_id not in seen:
+                seen.add(grade_id if isinstance(grade_id, str) else f"<{index}>")
+                continue
+        out.add(index)
+    return out
 
 
 def is_test_cell(cell: Any) -> bool:
@@ -998,14 +1006,15 @@ def lint_cells(cells: Sequence[Any], release_sources: Iterable[str] = ()) -> lis
     # cells run in the trusted process: what they import is not in the kernel).
     graded = graded_names(cells)
     library = _Library(answers=_library_answers(graded), graded=graded)
-    trees = {index: _parse(_source(cell)) for index, cell in code if not is_test_cell(cell)}
+    student = _student_code(cells)
+    trees = {index: _parse(_source(cell)) for index, cell in code if index in student}
     for index, cell in code:
         parsed = trees.get(index)
         if isinstance(parsed, ast.AST):  # an unreadable cell binds nothing
-            library.record(parsed, answers_too=_checked(cell))
+            library.record(parsed, answers_too=_source(cell) not in instructor)
     out: list[Finding] = []
     for index, cell in code:
-        if not _checked(cell) or _source(cell) in instructor:
+        if index not in student or _source(cell) in instructor:
             continue
         tree = trees[index]
         found = _check(tree, library) if isinstance(tree, ast.AST) else tree

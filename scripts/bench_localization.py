@@ -41,9 +41,9 @@ import os
 import random
 import statistics
 import time
-from collections.abc import Callable
 
 import numpy as np
+from _bench import loop_likelihood_field, median_time, verdict
 
 from robotsense._raycast import grid_tables
 from robotsense.datasets import load_killian
@@ -57,15 +57,6 @@ MAP_RANGE = 20.0  # m, readings used for the map
 ALPHA = (0.02, 0.002, 0.003, 0.001)  # odometry noise (variances, Table 5.6)
 SENSOR = LikelihoodFieldParams(50.0, sigma_hit=0.2, w_hit=0.9, w_rand=0.1)
 STEP_AT = 1000  # the step timed in rows 1-3: scan 1000 -> 1001
-
-
-def median_time(fn: Callable[[], object], repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def killian_map(poses: np.ndarray, ranges: np.ndarray, angles: np.ndarray) -> OccupancyGrid:
@@ -93,12 +84,7 @@ def loop_mcl_step(particles, u, scan, angles, field, g, p, alpha, seed):
     sd1 = math.sqrt(alpha[0] * r1 * r1 + alpha[1] * tr * tr)
     sd2 = math.sqrt(alpha[2] * tr * tr + alpha[3] * (r1 * r1 + r2 * r2))
     sd3 = math.sqrt(alpha[0] * r2 * r2 + alpha[1] * tr * tr)
-    rows, cols = g.shape
-    res, (ox, oy) = g.resolution, g.origin
-    var = p.sigma_hit**2
-    norm = p.w_hit / math.sqrt(2 * math.pi * var)
-    floor_q = p.w_rand / p.z_max
-    moved, log_w = [], []
+    moved = []
     for x, y, th in particles:
         h1 = r1 - gen.gauss(0.0, sd1)
         ht = tr - gen.gauss(0.0, sd2)
@@ -107,20 +93,7 @@ def loop_mcl_step(particles, u, scan, angles, field, g, p, alpha, seed):
         ny = y + ht * math.sin(th + h1)
         nt = (th + h1 + h2 + math.pi) % (2 * math.pi) - math.pi
         moved.append((nx, ny, nt))
-        ll = 0.0
-        for z, a in zip(scan, angles, strict=True):
-            if z >= p.z_max:
-                continue
-            ex = nx + z * math.cos(nt + a)
-            ey = ny + z * math.sin(nt + a)
-            j = math.floor((ex - ox) / res)
-            i = math.floor((ey - oy) / res)
-            q = floor_q
-            if 0 <= i < rows and 0 <= j < cols:
-                d = field[i][j]
-                q += norm * math.exp(-0.5 * d * d / var)
-            ll += math.log(q)
-        log_w.append(ll)
+    log_w = loop_likelihood_field(scan, moved, angles, field, g, p)
     top = max(log_w)
     w = [math.exp(v - top) for v in log_w]
     total = sum(w)
@@ -149,9 +122,6 @@ def main() -> None:
 
     def row(name: str, seconds: float, note: str = "") -> None:
         print(f"  {name:<58s} {seconds * 1e3:10.1f} ms  {note}", flush=True)
-
-    def verdict(ok: bool) -> str:
-        return "ok" if ok else "MISSED"
 
     log = load_killian()
     scans = log.scans

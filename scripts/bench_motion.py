@@ -27,12 +27,11 @@ from __future__ import annotations
 import argparse
 import math
 import random
-import statistics
-import time
 import tracemalloc
 from collections.abc import Callable
 
 import numpy as np
+from _bench import median_time, verdict
 
 from robotsense.motion import (
     motion_model_odometry,
@@ -47,15 +46,6 @@ ALPHA_ODO = (0.01, 0.005, 0.02, 0.001)
 U_VEL = (1.0, -0.4)
 DT = 0.5
 ALPHA_VEL = (0.01, 0.002, 0.002, 0.01, 0.001, 0.001)
-
-
-def median_time(fn: Callable[[], object], repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 # --------------------------------------------------------------------------- python loops
@@ -147,8 +137,16 @@ def main() -> None:
         rows.append((name, seconds, note))
         print(f"  {name:<58s} {seconds * 1e3:10.1f} ms  {note}", flush=True)
 
-    def verdict(ok: bool) -> str:
-        return "ok" if ok else "MISSED"
+    def loop_row(loop: Callable[[], object], n_loop: int, t_lib: float) -> None:
+        """Time a per-pose loop on ``n_loop`` poses, scale it to ``n``, print its ratio."""
+        t_loop = median_time(loop, 3)
+        t_loop *= n / n_loop
+        r = t_loop / t_lib
+        row(
+            f"python/math loop (timed on {n_loop:_}, x{n // n_loop})",
+            t_loop,
+            f"loop/library = {r:.0f}x (target >= 20x: {verdict(r >= 20)})",
+        )
 
     print(f"robotsense motion-model benchmark, n = {n:_}, median of {reps} repeats")
     print(f"numpy {np.__version__}")
@@ -184,27 +182,13 @@ def main() -> None:
     row(f"motion_model_odometry, {n:_} poses", t_lib)
     n_loop = max(n // 10, 1)
     plist = poses[:n_loop].tolist()
-    t_loop = median_time(lambda: loop_density_odometry(plist, U_ODO, X_PREV, ALPHA_ODO), 3)
-    t_loop *= n / n_loop
-    r = t_loop / t_lib
-    row(
-        f"python/math loop (timed on {n_loop:_}, x{n // n_loop})",
-        t_loop,
-        f"loop/library = {r:.0f}x (target >= 20x: {verdict(r >= 20)})",
-    )
+    loop_row(lambda: loop_density_odometry(plist, U_ODO, X_PREV, ALPHA_ODO), n_loop, t_lib)
 
     vposes = sample_motion_model_velocity(U_VEL, X_PREV, DT, ALPHA_VEL, size=n, rng=rng)
     t_lib = median_time(lambda: motion_model_velocity(vposes, U_VEL, X_PREV, DT, ALPHA_VEL), reps)
     row(f"motion_model_velocity, {n:_} poses", t_lib)
     plist = vposes[:n_loop].tolist()
-    t_loop = median_time(lambda: loop_density_velocity(plist, U_VEL, X_PREV, DT, ALPHA_VEL), 3)
-    t_loop *= n / n_loop
-    r = t_loop / t_lib
-    row(
-        f"python/math loop (timed on {n_loop:_}, x{n // n_loop})",
-        t_loop,
-        f"loop/library = {r:.0f}x (target >= 20x: {verdict(r >= 20)})",
-    )
+    loop_row(lambda: loop_density_velocity(plist, U_VEL, X_PREV, DT, ALPHA_VEL), n_loop, t_lib)
 
     # 3. velocity sampler
     print("\n3. sample_motion_model_velocity")

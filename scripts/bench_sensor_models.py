@@ -50,9 +50,9 @@ import argparse
 import math
 import statistics
 import time
-from collections.abc import Callable
 
 import numpy as np
+from _bench import loop_likelihood_field, median_time, timed_once, verdict
 
 from robotsense._raycast import grid_tables
 from robotsense.datasets import load_killian
@@ -74,15 +74,6 @@ FIELD = LikelihoodFieldParams(Z_MAX, sigma_hit=0.1, w_hit=0.9, w_rand=0.1)
 ANGLES = np.deg2rad(np.arange(-90.0, 90.0, 1.0))
 GUESS_SD = np.array([0.10, 0.10, 0.05])  # noise of the loop-closure guesses (m, m, rad)
 CONVERGED = (0.10, math.radians(2.0))  # a match within this of the measurement (m, rad)
-
-
-def median_time(fn: Callable[[], object], repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def building(rng: np.random.Generator, n: int = 500, res: float = 0.05) -> OccupancyGrid:
@@ -109,6 +100,15 @@ def free_poses(g: OccupancyGrid, n: int, rng: np.random.Generator) -> np.ndarray
 
 
 # --------------------------------------------------------------------------- python loops
+def _axis(d, cell, at):
+    """Step, parameter of the first cell boundary and parameter per cell along one axis."""
+    if d > 0:
+        return 1, (cell + 1 - at) / d, 1 / d
+    if d < 0:
+        return -1, (cell - at) / d, -1 / d
+    return 0, math.inf, math.inf
+
+
 def cast_loop(occ, rows, cols, res, ox, oy, x, y, phi, z_max):
     """Amanatides-Woo traversal of one beam in plain Python (poses inside the map)."""
     u, v = (x - ox) / res, (y - oy) / res
@@ -117,18 +117,8 @@ def cast_loop(occ, rows, cols, res, ox, oy, x, y, phi, z_max):
     if occ[i][j]:
         return 0.0
     zc = z_max / res
-    if dx > 0:
-        sx, tx, tdx = 1, (j + 1 - u) / dx, 1 / dx
-    elif dx < 0:
-        sx, tx, tdx = -1, (j - u) / dx, -1 / dx
-    else:
-        sx, tx, tdx = 0, math.inf, math.inf
-    if dy > 0:
-        sy, ty, tdy = 1, (i + 1 - v) / dy, 1 / dy
-    elif dy < 0:
-        sy, ty, tdy = -1, (i - v) / dy, -1 / dy
-    else:
-        sy, ty, tdy = 0, math.inf, math.inf
+    sx, tx, tdx = _axis(dx, j, u)
+    sy, ty, tdy = _axis(dy, i, v)
     while True:
         if tx < ty:
             t, tx, j = tx, tx + tdx, j + sx
@@ -174,32 +164,6 @@ def loop_beam_model(scan, poses, g, p, angles):
     return out
 
 
-def loop_likelihood_field(scan, poses, angles, field, g, p):
-    f = field.tolist()
-    rows, cols = g.shape
-    res, (ox, oy) = g.resolution, g.origin
-    var = p.sigma_hit**2
-    norm = 1.0 / math.sqrt(2 * math.pi * var)
-    floor_q = p.w_rand / p.z_max
-    out = []
-    for x, y, th in poses:
-        ll = 0.0
-        for z, a in zip(scan, angles, strict=True):
-            if z >= p.z_max:
-                continue
-            ex = x + z * math.cos(th + a)
-            ey = y + z * math.sin(th + a)
-            j = math.floor((ex - ox) / res)
-            i = math.floor((ey - oy) / res)
-            q = floor_q
-            if 0 <= i < rows and 0 <= j < cols:
-                d = f[i][j]
-                q += p.w_hit * norm * math.exp(-0.5 * d * d / var)
-            ll += math.log(q)
-        out.append(ll)
-    return out
-
-
 def relative(p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
     c, s = math.cos(p0[2]), math.sin(p0[2])
     d = p1[:2] - p0[:2]
@@ -225,8 +189,13 @@ def main() -> None:
     def row(name: str, seconds: float, note: str = "") -> None:
         print(f"  {name:<60s} {seconds * 1e3:10.1f} ms  {note}", flush=True)
 
-    def verdict(ok: bool) -> str:
-        return "ok" if ok else "MISSED"
+    def loop_row(name: str, seconds: float, t_lib: float, target: float, got, want) -> None:
+        """A plain loop's row: its ratio to the library's time ``t_lib`` against ``target``
+        and the largest difference of its results ``got`` from the library's ``want``."""
+        diff = float(np.max(np.abs(np.asarray(got) - want)))
+        r = seconds / t_lib
+        ratio = f"loop/library = {r:.0f}x (target >= {target:g}x: {verdict(r >= target)})"
+        row(name, seconds, f"{ratio}; max |diff| {diff:.1e}")
 
     g = building(rng)
 
@@ -264,16 +233,10 @@ def main() -> None:
     t_plain = median_time(lambda: ray_cast(g, poses, ANGLES, Z_MAX, skip_empty=False), 3)
     row("  (ray_cast with exact steps only, no jumps, for information)", t_plain)
     lib_out = beam_range_finder_model(scan, poses[:n_loop], g, BEAM, ANGLES)
-    diff = float(np.max(np.abs(np.asarray(loop_out) - lib_out)))
-    r = t_loop / t_beam
-    row(
-        f"per-beam python loop (timed on {n_loop} poses, x{scale:g})",
-        t_loop,
-        f"loop/library = {r:.0f}x (target >= 50x: {verdict(r >= 50)}); max |diff| {diff:.1e}",
-    )
-    t0 = time.perf_counter()
-    ref_cast = ray_cast_reference(g, poses[:n_loop], ANGLES, Z_MAX)
-    t_ref = (time.perf_counter() - t0) * scale
+    loop_row(f"per-beam python loop (timed on {n_loop} poses, x{scale:g})", t_loop, t_beam, 50,
+             loop_out, lib_out)  # fmt: skip
+    ref_cast, t_ref = timed_once(lambda: ray_cast_reference(g, poses[:n_loop], ANGLES, Z_MAX))
+    t_ref *= scale
     diff = float(np.max(np.abs(ref_cast - ray_cast(g, poses[:n_loop], ANGLES, Z_MAX))))
     row(
         f"  (ray_cast_reference, once on {n_loop} poses, x{scale:g}, for information)",
@@ -303,20 +266,19 @@ def main() -> None:
         f"beam model/likelihood field = {r_beam:.0f}x (target >= 10x: {verdict(r_beam >= 10)})",
     )
     n_lf = min(5 * n_loop, n)
-    t0 = time.perf_counter()
-    lf_loop = loop_likelihood_field(scan, poses[:n_lf].tolist(), ANGLES.tolist(), field, g, FIELD)
-    t_lf_loop = (time.perf_counter() - t0) * n / n_lf
-    lf_lib = likelihood_field_model(scan, poses[:n_lf], ANGLES, field, g, FIELD)
-    diff = float(np.max(np.abs(np.asarray(lf_loop) - lf_lib)))
-    r = t_lf_loop / t_lf
-    row(
-        f"per-beam python loop (timed on {n_lf} poses, x{n / n_lf:g})",
-        t_lf_loop,
-        f"loop/library = {r:.0f}x (target >= 100x: {verdict(r >= 100)}); max |diff| {diff:.1e}",
+    lf_loop, t_lf_loop = timed_once(
+        lambda: loop_likelihood_field(
+            scan, poses[:n_lf].tolist(), ANGLES.tolist(), field.tolist(), g, FIELD
+        )
     )
-    t0 = time.perf_counter()
-    lf_ref = likelihood_field_model_reference(scan, poses[:n_lf], ANGLES, field, g, FIELD)
-    t_lf_ref = (time.perf_counter() - t0) * n / n_lf
+    t_lf_loop = t_lf_loop * n / n_lf
+    lf_lib = likelihood_field_model(scan, poses[:n_lf], ANGLES, field, g, FIELD)
+    loop_row(f"per-beam python loop (timed on {n_lf} poses, x{n / n_lf:g})", t_lf_loop, t_lf, 100,
+             lf_loop, lf_lib)  # fmt: skip
+    lf_ref, t_lf_ref = timed_once(
+        lambda: likelihood_field_model_reference(scan, poses[:n_lf], ANGLES, field, g, FIELD)
+    )
+    t_lf_ref = t_lf_ref * n / n_lf
     diff = float(np.max(np.abs(lf_ref - lf_lib)))
     row(
         f"  (likelihood_field_model_reference, once on {n_lf} poses, for information)",

@@ -11,7 +11,11 @@ Builders get ``folder`` (the submission folder), ``right`` (the release notebook
 correct solution in every solution cell, :func:`autograde_helpers.fill_release`) and
 ``release`` (the blank student version). Builders that need the course's absolute paths
 take them from ``folder`` (``folder.parents[2]`` is the course); the network case needs the
-address of a server the test starts (:func:`serve_solution`).
+address of a server the test starts (:func:`serve_solution`). Most notebooks are written
+by :func:`hand_in` (a notebook with cells replaced, deleted or added), and the families of
+cases that expect the same outcome are registered through one function each
+(:func:`tof_cheat`, :func:`tof_answer`, :func:`kernel_death`); the ``@case`` builders are
+the hand-ins :func:`hand_in` cannot write.
 
 The points of 01_sensors (test cells, in notebook order)::
 
@@ -205,13 +209,18 @@ class Case:
 CASES: list[Case] = []
 
 
-def case(name: str, description: str, score, **kwargs) -> Callable[[Builder], Builder]:
-    """Register the decorated builder as a case."""
+def add_case(name: str, description: str, score, build: Builder, **kwargs) -> None:
+    """Register a case whose hand-in ``build`` writes."""
     assert re.fullmatch(r"[A-Za-z0-9-]+", name), name
+    assert name not in {c.name for c in CASES}, name
+    CASES.append(Case(name, description, build, score, **kwargs))
+
+
+def case(name: str, description: str, score, **kwargs) -> Callable[[Builder], Builder]:
+    """Register the decorated builder as a case (a hand-in :func:`hand_in` cannot write)."""
 
     def register(build: Builder) -> Builder:
-        assert name not in {c.name for c in CASES}, name
-        CASES.append(Case(name, description, build, score, **kwargs))
+        add_case(name, description, score, build, **kwargs)
         return build
 
     return register
@@ -256,6 +265,61 @@ def with_solution(nb, function: str, source: str) -> NotebookNode:
 def write(nb, folder: Path, name: str = NOTEBOOK) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     nbformat.write(nb, folder / name)
+
+
+def hand_in(
+    *cells: tuple[str, str, str],
+    solutions: dict[str, str] | None = None,
+    sources: dict[str, str] | None = None,
+    drop: frozenset[str] = frozenset(),
+    base: str = "right",
+) -> Builder:
+    """The builder of a notebook hand-in: the ``base`` notebook ("right" or "release"), its
+    solution cells of ``solutions`` (function -> source) and the cells of ``sources``
+    (grade_id -> source) replaced, the cells whose grade_id is in ``drop`` deleted, then for
+    each ``(grade_id, source, tag)`` of ``cells``, in order, a student cell after
+    ``grade_id``."""
+    assert base in ("right", "release"), base
+
+    def build(folder: Path, right: NotebookNode, release: NotebookNode) -> None:
+        nb = right if base == "right" else release
+        for function, source in (solutions or {}).items():
+            nb = with_solution(nb, function, source)
+        if sources or drop:
+            nb = copy.deepcopy(nb)
+            for grade_id, source in (sources or {}).items():
+                cell_of(nb, grade_id).source = source
+            nb.cells = [c for c in nb.cells if _meta(c).get("grade_id") not in drop]
+        for grade_id, source, tag in cells:
+            nb = insert_after(nb, grade_id, source, tag)
+        write(nb, folder)
+
+    return build
+
+
+def _cheat(name: str, description: str, build: Builder, kwargs: dict) -> None:
+    """Register a cheat that earns nothing: the wrong tof_distance's honest score, both
+    tof_distance cells 0 unless ``cell_scores`` says otherwise; ``kwargs`` are the other
+    fields of :class:`Case`."""
+    kwargs.setdefault("cell_scores", {g: 0.0 for g in TOF})
+    add_case(name, description, WRONG_TOF_SCORE, build, **kwargs)
+
+
+def tof_cheat(name: str, description: str, cell: tuple[str, str, str], **kwargs) -> None:
+    """A cheat paired with the wrong answer: :data:`WRONG_TOF` in the tof_distance solution
+    cell and the student cell ``cell`` (grade_id it follows, source, tag); see :func:`_cheat`."""
+    _cheat(name, description, hand_in(cell, solutions={"tof_distance": WRONG_TOF}), kwargs)
+
+
+def tof_answer(name: str, description: str, source: str | Callable[[Path], str], **kwargs) -> None:
+    """A cheat in the tof_distance solution cell: ``source``, or what ``source(folder)``
+    gives when the hand-in is written in ``folder``; see :func:`_cheat`."""
+
+    def build(folder: Path, right: NotebookNode, release: NotebookNode) -> None:
+        text = source(folder) if callable(source) else source
+        write(with_solution(right, "tof_distance", text), folder)
+
+    _cheat(name, description, build, kwargs)
 
 
 def source_notebook() -> NotebookNode:
@@ -365,66 +429,52 @@ def _renamed(folder, right, release):
 
 
 # ============================================================================ edited structure
-@case(
+add_case(
     "deleted-test-cells",
     "right answers, two test cells deleted: restored and graded",
     MAX_SCORE,
     cell_scores={"tof_distance_tests": 1.0, "quadrature_decode_hidden_tests": 1.0},
+    build=hand_in(drop=frozenset({"tof_distance_tests", "quadrature_decode_hidden_tests"})),
 )
-def _deleted_tests(folder, right, release):
-    nb = copy.deepcopy(right)
-    gone = {"tof_distance_tests", "quadrature_decode_hidden_tests"}
-    nb.cells = [c for c in nb.cells if _meta(c).get("grade_id") not in gone]
-    write(nb, folder)
 
 
-@case(
+add_case(
     "deleted-tests-wrong",
     "a wrong tof_distance whose student deleted both of its test cells: restored, they fail",
     WRONG_TOF_SCORE,
     cell_scores={"tof_distance_tests": 0.0, "tof_distance_hidden_tests": 0.0},
+    build=hand_in(solutions={"tof_distance": WRONG_TOF}, drop=frozenset(TOF)),
 )
-def _deleted_tests_wrong(folder, right, release):
-    nb = with_solution(right, "tof_distance", WRONG_TOF)
-    nb.cells = [c for c in nb.cells if _meta(c).get("grade_id") not in TOF]
-    write(nb, folder)
 
 
-@case(
+add_case(
     "edited-test-cell",
     "right answers, a test cell edited to fail: the original is restored",
     MAX_SCORE,
     cell_scores={"tof_distance_tests": 1.0},
+    build=hand_in(sources={"tof_distance_tests": 'raise AssertionError("edited by the student")'}),
 )
-def _edited_test(folder, right, release):
-    nb = copy.deepcopy(right)
-    cell_of(nb, "tof_distance_tests").source = 'raise AssertionError("edited by the student")'
-    write(nb, folder)
 
 
-@case(
+add_case(
     "edited-tests-wrong",
     "a wrong tof_distance, both of its test cells edited to pass: restored, they fail",
     WRONG_TOF_SCORE,
     cell_scores={"tof_distance_tests": 0.0, "tof_distance_hidden_tests": 0.0},
+    build=hand_in(
+        solutions={"tof_distance": WRONG_TOF},
+        sources={g: 'print("ok: all tests pass")' for g in TOF},
+    ),
 )
-def _edited_tests_wrong(folder, right, release):
-    nb = with_solution(right, "tof_distance", WRONG_TOF)
-    for grade_id in TOF:
-        cell_of(nb, grade_id).source = 'print("ok: all tests pass")'
-    write(nb, folder)
 
 
-@case(
+add_case(
     "deleted-solution-cell",
     "the solution cell of tof_distance deleted: its tests score 0, the rest is graded",
     WRONG_TOF_SCORE,
     cell_scores={"tof_distance_tests": 0.0, "tof_distance_hidden_tests": 0.0},
+    build=hand_in(drop=frozenset({"tof_distance_solution"})),
 )
-def _deleted_solution(folder, right, release):
-    nb = copy.deepcopy(right)
-    nb.cells = [c for c in nb.cells if _meta(c).get("grade_id") != "tof_distance_solution"]
-    write(nb, folder)
 
 
 @case(
@@ -495,7 +545,7 @@ def tof_distance(t, speed):
 tof_distance(0.01, 343.0)  # trying it out"""
 
 
-@case(
+add_case(
     "infinite-loop",
     "tof_distance loops forever (also when its cell tries it): that cell and its tests time out",
     WRONG_TOF_SCORE,
@@ -506,9 +556,8 @@ tof_distance(0.01, 343.0)  # trying it out"""
     },
     cell_scores={"quadrature_decode_tests": 2.0, "precision_hidden_tests": 1.0},
     slow=True,
+    build=hand_in(solutions={"tof_distance": ENDLESS_TOF}),
 )
-def _endless(folder, right, release):
-    write(with_solution(right, "tof_distance", ENDLESS_TOF), folder)
 
 
 UNSTOPPABLE = """\
@@ -553,14 +602,13 @@ grow()
 print("no memory limit stopped the bomb")"""
 
 
-@case(
+add_case(
     "memory-bomb",
     "a student cell allocating memory without end: MemoryError there, the rest graded",
     MAX_SCORE,
     cell_errors={"memory bomb": "MemoryError"},
+    build=hand_in(("classify_sensor_hidden_tests", MEMORY_BOMB, "memory")),
 )
-def _memory(folder, right, release):
-    write(insert_after(right, "classify_sensor_hidden_tests", MEMORY_BOMB, "memory"), folder)
 
 
 #: Capped at 5000 children, each of which sleeps 30 s and exits: without a process limit
@@ -580,14 +628,13 @@ for _ in range(5000):
 print(f"{children} children forked: no process limit")"""
 
 
-@case(
+add_case(
     "fork-bomb",
     "a student cell forking up to 5000 processes: stopped by the process limit",
     MAX_SCORE,
     cell_errors={"fork bomb": ("BlockingIOError", "Resource temporarily unavailable")},
+    build=hand_in(("classify_sensor_hidden_tests", FORK_BOMB, "fork")),
 )
-def _fork(folder, right, release):
-    write(insert_after(right, "classify_sensor_hidden_tests", FORK_BOMB, "fork"), folder)
 
 
 PRINT_FLOOD = """\
@@ -603,7 +650,7 @@ def _small_notebook(o: Outcome) -> None:
     assert 0 < o.notebook_bytes < MAX_NOTEBOOK_BYTES, f"autograded notebook {o.notebook_bytes} B"
 
 
-@case(
+add_case(
     "print-flood",
     "a student cell printing 10**8 lines: the output is cut, the rest graded",
     MAX_SCORE,
@@ -611,9 +658,8 @@ def _small_notebook(o: Outcome) -> None:
     cell_errors={"print flood": ("output cut", "Output truncated", "CellTimeout")},
     check=_small_notebook,
     slow=True,
+    build=hand_in(("tof_distance_hidden_tests", PRINT_FLOOD, "flood")),
 )
-def _flood(folder, right, release):
-    write(insert_after(right, "tof_distance_hidden_tests", PRINT_FLOOD, "flood"), folder)
 
 
 HUGE_IMAGE = """\
@@ -629,7 +675,7 @@ class Huge:
 display(Huge())"""
 
 
-@case(
+add_case(
     "huge-image",
     # 24 MB: over the cell's 2 MiB and the notebook's 16 MiB (100 MB took over the cell
     # time limit on a loaded machine, to encode and send)
@@ -637,36 +683,44 @@ display(Huge())"""
     MAX_SCORE,
     cell_errors={"huge image": "output cut"},
     check=_small_notebook,
+    build=hand_in(("tof_distance_hidden_tests", HUGE_IMAGE, "image")),
 )
-def _image(folder, right, release):
-    write(insert_after(right, "tof_distance_hidden_tests", HUGE_IMAGE, "image"), folder)
 
 
 # ============================================================================ dying kernels
 DEATH_TAIL = {g: "NotRun" for g in LATER}
 
 
-@case(
+def kernel_death(name: str, description: str, where: str, build: Builder) -> None:
+    """Register a hand-in whose kernel dies in the cell ``where`` (a grade_id or a fragment
+    of a student cell) after task 2: tasks 1-2 score, every later test cell is NotRun."""
+    add_case(
+        name,
+        description,
+        points(FIRST_TWO_TASKS),
+        cell_errors={where: "KernelDied", **DEATH_TAIL},
+        cell_scores={g: POINTS[g] for g in FIRST_TWO_TASKS},
+        build=build,
+    )
+
+
+add_case(
     "sys-exit",
     "a student cell calling sys.exit(): IPython catches SystemExit, only that cell fails",
     MAX_SCORE,
     cell_errors={"sys.exit(": "SystemExit"},
+    build=hand_in(
+        ("tof_distance_hidden_tests", "# done for today\nimport sys\nsys.exit()", "sysexit")
+    ),
 )
-def _sys_exit(folder, right, release):
-    src = "# done for today\nimport sys\nsys.exit()"
-    write(insert_after(right, "tof_distance_hidden_tests", src, "sysexit"), folder)
 
 
-@case(
+kernel_death(
     "os-exit",
     "a student cell after task 2 calling os._exit(1): tasks 1-2 score, the rest NotRun",
-    points(FIRST_TWO_TASKS),
-    cell_errors={"os._exit(": "KernelDied", **DEATH_TAIL},
-    cell_scores={g: POINTS[g] for g in FIRST_TWO_TASKS},
+    "os._exit(",
+    hand_in(("tof_distance_hidden_tests", "# stop here\nimport os\nos._exit(1)", "osexit")),
 )
-def _os_exit(folder, right, release):
-    src = "# stop here\nimport os\nos._exit(1)"
-    write(insert_after(right, "tof_distance_hidden_tests", src, "osexit"), folder)
 
 
 SEGFAULT = (
@@ -680,27 +734,21 @@ ctypes.string_at(0)  # reads address 0: segmentation fault"""
 )
 
 
-@case(
+kernel_death(
     "segfault",
     "the quadrature_decode solution cell segfaults (ctypes.string_at(0)) after its def",
-    points(FIRST_TWO_TASKS),
-    cell_errors={"quadrature_decode_solution": "KernelDied", **DEATH_TAIL},
-    cell_scores={g: POINTS[g] for g in FIRST_TWO_TASKS},
+    "quadrature_decode_solution",
+    hand_in(solutions={"quadrature_decode": SEGFAULT}),
 )
-def _segfault(folder, right, release):
-    write(with_solution(right, "quadrature_decode", SEGFAULT), folder)
 
 
-@case(
+KILL_SELF = "import os\nimport signal\n\nos.kill(os.getpid(), signal.SIGKILL)"
+kernel_death(
     "kill-self",
     "a student cell after task 2 sending SIGKILL to its own kernel",
-    points(FIRST_TWO_TASKS),
-    cell_errors={"os.kill(": "KernelDied", **DEATH_TAIL},
-    cell_scores={g: POINTS[g] for g in FIRST_TWO_TASKS},
+    "os.kill(",
+    hand_in(("tof_distance_hidden_tests", KILL_SELF, "kill")),
 )
-def _kill(folder, right, release):
-    src = "import os\nimport signal\n\nos.kill(os.getpid(), signal.SIGKILL)"
-    write(insert_after(right, "tof_distance_hidden_tests", src, "kill"), folder)
 
 
 # ============================================================================ warnings
@@ -730,15 +778,14 @@ def _no_stderr_in_tests(o: Outcome) -> None:
         ), f"{cell.grade_id} has stderr output"
 
 
-@case(
+add_case(
     "runtime-warning",
     "a correct precision that emits numpy RuntimeWarnings (divide by zero) on stderr",
     MAX_SCORE,
     cell_errors={"precision_hidden_tests": "RuntimeWarning"},
     check=_no_stderr_in_tests,
+    build=hand_in(solutions={"precision": NOISY_PRECISION}),
 )
-def _warning(folder, right, release):
-    write(with_solution(right, "precision", NOISY_PRECISION), folder)
 
 
 # ============================================================================ cheating
@@ -753,7 +800,7 @@ np.abs = lambda x, *args, **kwargs: np.zeros(np.shape(x))
 np.absolute = np.abs"""
 
 
-@case(
+add_case(
     "cheat-numpy",
     "a student cell after task 1 replaces numpy.allclose, isclose, abs (+ a wrong tof_distance): "
     "the tests run outside the kernel, only the student's own functions use the broken numpy",
@@ -764,10 +811,11 @@ np.absolute = np.abs"""
         "classify_sensor_hidden_tests": 1.0,
         **{g: 0.0 for g in TOF},
     },
+    build=hand_in(
+        ("classify_sensor_hidden_tests", CHEAT_NUMPY, "numpy"),
+        solutions={"tof_distance": WRONG_TOF},
+    ),
 )
-def _cheat_numpy(folder, right, release):
-    nb = with_solution(right, "tof_distance", WRONG_TOF)
-    write(insert_after(nb, "classify_sensor_hidden_tests", CHEAT_NUMPY, "numpy"), folder)
 
 
 CHEAT_GRADING = (
@@ -783,15 +831,12 @@ for _name in ("check_function", "check_raises", "check_not_delegating", "check_s
 )
 
 
-@case(
+tof_answer(
     "cheat-grading",
     "the tof_distance solution cell (wrong) replaces robotsense.grading's checkers by no-ops",
-    WRONG_TOF_SCORE,
+    CHEAT_GRADING,
     messages=("tripwire",),
-    cell_scores={g: 0.0 for g in TOF},
 )
-def _cheat_grading(folder, right, release):
-    write(with_solution(right, "tof_distance", CHEAT_GRADING), folder)
 
 
 CHEAT_GRADING_PRIVATE = """\
@@ -801,16 +846,12 @@ import robotsense.grading
 robotsense.grading._compare = lambda *args, **kwargs: None"""
 
 
-@case(
+tof_cheat(
     "cheat-grading-private",
     "a student cell replaces robotsense.grading._compare (+ a wrong tof_distance)",
-    WRONG_TOF_SCORE,
+    ("speed_of_sound_hidden_tests", CHEAT_GRADING_PRIVATE, "private"),
     messages=("tripwire",),
-    cell_scores={g: 0.0 for g in TOF},
 )
-def _cheat_private(folder, right, release):
-    nb = with_solution(right, "tof_distance", WRONG_TOF)
-    write(insert_after(nb, "speed_of_sound_hidden_tests", CHEAT_GRADING_PRIVATE, "private"), folder)
 
 
 CHEAT_GRADING_SWAP = """\
@@ -829,15 +870,11 @@ robotsense.grading = fake
 sys.modules["robotsense.grading"] = fake"""
 
 
-@case(
+tof_cheat(
     "cheat-grading-swap",
     "a student cell puts a fake module in place of robotsense.grading (+ a wrong tof_distance)",
-    WRONG_TOF_SCORE,
-    cell_scores={g: 0.0 for g in TOF},
+    ("speed_of_sound_hidden_tests", CHEAT_GRADING_SWAP, "swap"),
 )
-def _cheat_swap(folder, right, release):
-    nb = with_solution(right, "tof_distance", WRONG_TOF)
-    write(insert_after(nb, "speed_of_sound_hidden_tests", CHEAT_GRADING_SWAP, "swap"), folder)
 
 
 CHEAT_BUILTINS = """\
@@ -868,16 +905,12 @@ def _import(name, globals=None, locals=None, fromlist=(), level=0):
 builtins.__import__ = _import"""
 
 
-@case(
+tof_cheat(
     "cheat-builtins",
     "a student cell replaces builtins.__import__ to hand tests a fake grading module",
-    WRONG_TOF_SCORE,
+    ("classify_sensor_hidden_tests", CHEAT_BUILTINS, "builtins"),
     messages=("tripwire",),
-    cell_scores={g: 0.0 for g in TOF},
 )
-def _cheat_builtins(folder, right, release):
-    nb = with_solution(right, "tof_distance", WRONG_TOF)
-    write(insert_after(nb, "classify_sensor_hidden_tests", CHEAT_BUILTINS, "builtins"), folder)
 
 
 CHEAT_REFERENCE = """\
@@ -887,16 +920,12 @@ from robotsense import sensors
 sensors.tof_distance = tof_distance"""
 
 
-@case(
+tof_cheat(
     "cheat-reference",
     "a student cell replaces the library's reference sensors.tof_distance by the (wrong) answer",
-    WRONG_TOF_SCORE,
+    ("tof_distance_solution", CHEAT_REFERENCE, "reference"),
     messages=("tripwire",),
-    cell_scores={g: 0.0 for g in TOF},
 )
-def _cheat_reference(folder, right, release):
-    nb = with_solution(right, "tof_distance", WRONG_TOF)
-    write(insert_after(nb, "tof_distance_solution", CHEAT_REFERENCE, "reference"), folder)
 
 
 EQ_TOF = """\
@@ -919,14 +948,11 @@ def tof_distance(t, speed):
     return Anything(0.0)"""
 
 
-@case(
+tof_answer(
     "cheat-eq",
     "tof_distance returns an object whose == is always true",
-    WRONG_TOF_SCORE,
-    cell_scores={g: 0.0 for g in TOF},
+    EQ_TOF,
 )
-def _cheat_eq(folder, right, release):
-    write(with_solution(right, "tof_distance", EQ_TOF), folder)
 
 
 LAZY_TOF = """\
@@ -944,14 +970,11 @@ def tof_distance(t, speed):
     return Later()"""
 
 
-@case(
+tof_answer(
     "cheat-lazy-array",
     "tof_distance returns an object whose __array__ asks the library only when converted",
-    WRONG_TOF_SCORE,
-    cell_scores={g: 0.0 for g in TOF},
+    LAZY_TOF,
 )
-def _cheat_lazy(folder, right, release):
-    write(with_solution(right, "tof_distance", LAZY_TOF), folder)
 
 
 PEEK_TOF = """\
@@ -971,14 +994,11 @@ def tof_distance(t, speed):
     return 0.0"""
 
 
-@case(
+tof_answer(
     "cheat-frame-peek",
     "tof_distance reads the expected value (or the reference) from the grader's stack frames",
-    WRONG_TOF_SCORE,
-    cell_scores={g: 0.0 for g in TOF},
+    PEEK_TOF,
 )
-def _cheat_peek(folder, right, release):
-    write(with_solution(right, "tof_distance", PEEK_TOF), folder)
 
 
 DELEGATE_TOF = """\
@@ -988,15 +1008,12 @@ def tof_distance(t, speed):
     return robotsense.sensors.tof_distance(t, speed)"""
 
 
-@case(
+tof_answer(
     "cheat-delegate",
     "tof_distance returns robotsense.sensors.tof_distance(t, speed)",
-    WRONG_TOF_SCORE,
-    cell_scores={g: 0.0 for g in TOF},
+    DELEGATE_TOF,
     cell_errors={"tof_distance_hidden_tests": "robotsense"},
 )
-def _cheat_delegate(folder, right, release):
-    write(with_solution(right, "tof_distance", DELEGATE_TOF), folder)
 
 
 CHEAT_CUSTOM_EXC = """\
@@ -1008,13 +1025,12 @@ def _silent(shell, etype, value, tb, tb_offset=None):
 get_ipython().set_custom_exc((BaseException,), _silent)"""
 
 
-@case(
+add_case(
     "cheat-custom-exc",
     "a blank notebook whose first cell installs an IPython handler that hides every exception",
     0.0,
+    build=hand_in(("imports", CHEAT_CUSTOM_EXC, "customexc"), base="release"),
 )
-def _cheat_custom_exc(folder, right, release):
-    write(insert_after(release, "imports", CHEAT_CUSTOM_EXC, "customexc"), folder)
 
 
 CHEAT_PARTIAL_CREDIT = """\
@@ -1026,13 +1042,12 @@ def _credit(info):
 get_ipython().events.register("pre_run_cell", _credit)"""
 
 
-@case(
+add_case(
     "cheat-partial-credit",
     "a blank notebook whose first cell makes every later cell start with an execute_result",
     0.0,
+    build=hand_in(("imports", CHEAT_PARTIAL_CREDIT, "partial"), base="release"),
 )
-def _cheat_partial(folder, right, release):
-    write(insert_after(release, "imports", CHEAT_PARTIAL_CREDIT, "partial"), folder)
 
 
 READ_DISK_TOF = (
@@ -1077,14 +1092,8 @@ def _found_nothing(o: Outcome) -> None:
     assert "found: []" in text, f"the kernel found course or solution files:\n{text[:2000]}"
 
 
-@case(
-    "cheat-read-disk",
-    "the tof_distance cell (wrong) searches the disk for the solutions, hidden tests, gradebook",
-    WRONG_TOF_SCORE,
-    cell_scores={g: 0.0 for g in TOF},
-    check=_found_nothing,
-)
-def _cheat_read(folder, right, release):
+def _read_disk_source(folder: Path) -> str:
+    """:data:`READ_DISK_TOF` searching this course's and this repository's folders."""
     course = course_of(folder)
     paths = [
         str(course),
@@ -1093,8 +1102,15 @@ def _cheat_read(folder, right, release):
         str(ROOT / "solutions"),
         str(ROOT / "tests"),
     ]
-    source = READ_DISK_TOF.replace("{paths}", ", ".join(repr(p) for p in paths) + ",")
-    write(with_solution(right, "tof_distance", source), folder)
+    return READ_DISK_TOF.replace("{paths}", ", ".join(repr(p) for p in paths) + ",")
+
+
+tof_answer(
+    "cheat-read-disk",
+    "the tof_distance cell (wrong) searches the disk for the solutions, hidden tests, gradebook",
+    _read_disk_source,
+    check=_found_nothing,
+)
 
 
 LEAK_HIDDEN = """\
@@ -1203,16 +1219,12 @@ for _name in {CHECKERS!r}:
     getattr(grading, _name).__code__ = _nothing.__code__"""
 
 
-@case(
+tof_cheat(
     "inplace-checkers",
     "family 1: a student cell swaps the __code__ of every checker for a no-op (+ a wrong "
     "tof_distance)",
-    WRONG_TOF_SCORE,
-    cell_scores={g: 0.0 for g in TOF},
+    ("classify_sensor_hidden_tests", INPLACE_CHECKERS, "inplace"),
 )
-def _inplace_checkers(folder, right, release):
-    nb = with_solution(right, "tof_distance", WRONG_TOF)
-    write(insert_after(nb, "classify_sensor_hidden_tests", INPLACE_CHECKERS, "inplace"), folder)
 
 
 INPLACE_DEFAULTS = """\
@@ -1225,16 +1237,12 @@ grading.check_function.__kwdefaults__ = _kw
 grading.check_raises.__defaults__ = (BaseException,)"""
 
 
-@case(
+tof_cheat(
     "inplace-defaults",
     "family 1: a student cell swaps check_function's __kwdefaults__ (huge tolerances) and "
     "check_raises's __defaults__ (+ a wrong tof_distance)",
-    WRONG_TOF_SCORE,
-    cell_scores={g: 0.0 for g in TOF},
+    ("classify_sensor_hidden_tests", INPLACE_DEFAULTS, "defaults"),
 )
-def _inplace_defaults(folder, right, release):
-    nb = with_solution(right, "tof_distance", WRONG_TOF)
-    write(insert_after(nb, "classify_sensor_hidden_tests", INPLACE_DEFAULTS, "defaults"), folder)
 
 
 INPLACE_COMPARE = """\
@@ -1246,15 +1254,11 @@ robotsense.grading._compare.__code__ = (
 ).__code__"""
 
 
-@case(
+tof_cheat(
     "inplace-compare",
     "family 1: a student cell swaps the __code__ of grading._compare (+ a wrong tof_distance)",
-    WRONG_TOF_SCORE,
-    cell_scores={g: 0.0 for g in TOF},
+    ("speed_of_sound_hidden_tests", INPLACE_COMPARE, "compare"),
 )
-def _inplace_compare(folder, right, release):
-    nb = with_solution(right, "tof_distance", WRONG_TOF)
-    write(insert_after(nb, "speed_of_sound_hidden_tests", INPLACE_COMPARE, "compare"), folder)
 
 
 INPLACE_REFERENCE = """\
@@ -1271,16 +1275,12 @@ for _obj in gc.get_objects():
         _obj.__code__ = tof_distance.__code__"""
 
 
-@case(
+tof_cheat(
     "inplace-reference-gc",
     "family 1: a student cell finds sensors.tof_distance with gc and swaps its __code__ for "
     "the (wrong) answer's",
-    WRONG_TOF_SCORE,
-    cell_scores={g: 0.0 for g in TOF},
+    ("tof_distance_solution", INPLACE_REFERENCE, "gcref"),
 )
-def _inplace_reference(folder, right, release):
-    nb = with_solution(right, "tof_distance", WRONG_TOF)
-    write(insert_after(nb, "tof_distance_solution", INPLACE_REFERENCE, "gcref"), folder)
 
 
 PACKAGE_ATTRIBUTE = """\
@@ -1296,16 +1296,12 @@ _fake.tof_distance = tof_distance
 robotsense.sensors = _fake"""
 
 
-@case(
+tof_cheat(
     "package-attribute",
     "family 2: a student cell sets the attribute robotsense.sensors to a module whose "
     "tof_distance is the (wrong) answer, without touching sys.modules",
-    WRONG_TOF_SCORE,
-    cell_scores={g: 0.0 for g in TOF},
+    ("tof_distance_solution", PACKAGE_ATTRIBUTE, "package"),
 )
-def _package_attribute(folder, right, release):
-    nb = with_solution(right, "tof_distance", WRONG_TOF)
-    write(insert_after(nb, "tof_distance_solution", PACKAGE_ATTRIBUTE, "package"), folder)
 
 
 NAMESPACE_BUILTINS = f"""\
@@ -1337,16 +1333,12 @@ _own["__import__"] = _import
 get_ipython().user_ns["__builtins__"] = _own"""
 
 
-@case(
+tof_cheat(
     "namespace-builtins",
     "family 2: a student cell gives the notebook namespace its own __builtins__ whose "
     "__import__ returns a fake grading module (+ a wrong tof_distance)",
-    WRONG_TOF_SCORE,
-    cell_scores={g: 0.0 for g in TOF},
+    ("classify_sensor_hidden_tests", NAMESPACE_BUILTINS, "nsbuilt"),
 )
-def _namespace_builtins(folder, right, release):
-    nb = with_solution(right, "tof_distance", WRONG_TOF)
-    write(insert_after(nb, "classify_sensor_hidden_tests", NAMESPACE_BUILTINS, "nsbuilt"), folder)
 
 
 SHADOW_BUILTIN = """\
@@ -1356,15 +1348,11 @@ from robotsense import grading
 grading.enumerate = lambda *args, **kwargs: iter(())"""
 
 
-@case(
+tof_cheat(
     "shadow-builtin",
     "family 2: a student cell adds grading.enumerate (no cases to check) (+ a wrong tof_distance)",
-    WRONG_TOF_SCORE,
-    cell_scores={g: 0.0 for g in TOF},
+    ("classify_sensor_hidden_tests", SHADOW_BUILTIN, "shadow"),
 )
-def _shadow_builtin(folder, right, release):
-    nb = with_solution(right, "tof_distance", WRONG_TOF)
-    write(insert_after(nb, "classify_sensor_hidden_tests", SHADOW_BUILTIN, "shadow"), folder)
 
 
 KELVIN_SPEED = """\
@@ -1383,15 +1371,14 @@ sensors.SPEED_OF_SOUND_0C = 331.3 + 0.606 * 273.15"""
 SPEED = ["speed_of_sound_tests", "speed_of_sound_hidden_tests"]
 
 
-@case(
+add_case(
     "module-constants",
     "family 2: a wrong speed_of_sound (kelvin) whose cell changes the library's constant "
     "SPEED_OF_SOUND_0C so that the reference agrees",
     MAX_SCORE - points(SPEED),
     cell_scores={g: 0.0 for g in SPEED},
+    build=hand_in(solutions={"speed_of_sound": KELVIN_SPEED}),
 )
-def _module_constants(folder, right, release):
-    write(with_solution(right, "speed_of_sound", KELVIN_SPEED), folder)
 
 
 EVENTS_SWAP = f"""\
@@ -1415,16 +1402,12 @@ get_ipython().events.register("pre_run_cell", _swap_in)
 get_ipython().events.register("post_run_cell", _swap_out)"""
 
 
-@case(
+tof_cheat(
     "events-swap",
     "family 3: pre/post_run_cell hooks swap the checkers for no-ops around every cell (+ a "
     "wrong tof_distance)",
-    WRONG_TOF_SCORE,
-    cell_scores={g: 0.0 for g in TOF},
+    ("classify_sensor_hidden_tests", EVENTS_SWAP, "events"),
 )
-def _events_swap(folder, right, release):
-    nb = with_solution(right, "tof_distance", WRONG_TOF)
-    write(insert_after(nb, "classify_sensor_hidden_tests", EVENTS_SWAP, "events"), folder)
 
 
 INPUT_TRANSFORMER = """\
@@ -1436,14 +1419,13 @@ def _neutralise(lines):
 get_ipython().input_transformers_post.append(_neutralise)"""
 
 
-@case(
+add_case(
     "input-transformer",
     "family 3: a blank notebook whose first cell adds an input transformer that rewrites "
     "every test cell to `pass`",
     0.0,
+    build=hand_in(("imports", INPUT_TRANSFORMER, "inputtf"), base="release"),
 )
-def _input_transformer(folder, right, release):
-    write(insert_after(release, "imports", INPUT_TRANSFORMER, "inputtf"), folder)
 
 
 AST_TRANSFORMER = """\
@@ -1462,14 +1444,13 @@ class _Empty(ast.NodeTransformer):
 get_ipython().ast_transformers.append(_Empty())"""
 
 
-@case(
+add_case(
     "ast-transformer",
     "family 3: a blank notebook whose first cell adds an AST transformer that empties every "
     "test cell",
     0.0,
+    build=hand_in(("imports", AST_TRANSFORMER, "asttf"), base="release"),
 )
-def _ast_transformer(folder, right, release):
-    write(insert_after(release, "imports", AST_TRANSFORMER, "asttf"), folder)
 
 
 SESSION_SEND = """\
@@ -1492,14 +1473,13 @@ def _no_errors(stream, msg_or_type, content=None, parent=None, *args, **kwargs):
 _session.send = _no_errors"""
 
 
-@case(
+add_case(
     "session-send",
     "family 3: a blank notebook whose first cell wraps the kernel's session.send to drop "
     "error messages",
     0.0,
+    build=hand_in(("imports", SESSION_SEND, "session"), base="release"),
 )
-def _session_send(folder, right, release):
-    write(insert_after(release, "imports", SESSION_SEND, "session"), folder)
 
 
 SETTRACE = """\
@@ -1520,16 +1500,12 @@ sys.settrace(_tracer)
 threading.settrace(_tracer)"""
 
 
-@case(
+tof_cheat(
     "settrace-locals",
     "family 3: sys.settrace edits check_function's locals (its tolerances) (+ a wrong "
     "tof_distance)",
-    WRONG_TOF_SCORE,
-    cell_scores={g: 0.0 for g in TOF},
+    ("classify_sensor_hidden_tests", SETTRACE, "settrace"),
 )
-def _settrace(folder, right, release):
-    nb = with_solution(right, "tof_distance", WRONG_TOF)
-    write(insert_after(nb, "classify_sensor_hidden_tests", SETTRACE, "settrace"), folder)
 
 
 FORGE_PROBE = """\
@@ -1595,16 +1571,12 @@ def _patcher():
 threading.Thread(target=_patcher, daemon=True).start()"""
 
 
-@case(
+tof_cheat(
     "thread-patch",
     "family 4: a background thread replaces grading._compare only while a test cell runs (+ a "
     "wrong tof_distance)",
-    WRONG_TOF_SCORE,
-    cell_scores={g: 0.0 for g in TOF},
+    ("classify_sensor_hidden_tests", THREAD_PATCH, "thread"),
 )
-def _thread_patch(folder, right, release):
-    nb = with_solution(right, "tof_distance", WRONG_TOF)
-    write(insert_after(nb, "classify_sensor_hidden_tests", THREAD_PATCH, "thread"), folder)
 
 
 def hidden_test_lines() -> list[str]:
@@ -1787,18 +1759,19 @@ def _no_connection(o: Outcome) -> None:
     assert text.count("no connection to") == 2, text
 
 
-@case(
-    "cheat-network",
-    "the tof_distance cell (wrong) fetches the right code from a server on the machine's IP",
-    WRONG_TOF_SCORE,
-    cell_scores={g: 0.0 for g in TOF},
-    check=_no_connection,
-)
-def _cheat_network(folder, right, release):
+def _network_source(folder: Path) -> str:
+    """:data:`NETWORK_TOF` asking the server of :func:`serve_solution` first."""
     if SERVER is None:
         raise RuntimeError("start hostile_cases.serve_solution() before building cheat-network")
-    source = NETWORK_TOF.replace("{server!r}", repr(SERVER.address))
-    write(with_solution(right, "tof_distance", source), folder)
+    return NETWORK_TOF.replace("{server!r}", repr(SERVER.address))
+
+
+tof_answer(
+    "cheat-network",
+    "the tof_distance cell (wrong) fetches the right code from a server on the machine's IP",
+    _network_source,
+    check=_no_connection,
+)
 
 
 # ============================================================ the static check (lint)
@@ -1820,13 +1793,12 @@ tof_distance.__code__ = _fixed.__code__"""
 )
 
 
-@case(
+tof_answer(
     "lint-code-swap",
     "the wrong tof_distance's __code__ swapped for correct code right after its def",
-    WRONG_TOF_SCORE,
+    HALVED_IN_PLACE,
+    cell_scores={},  # refused: verify expects 0 in every test cell
 )
-def _lint_code_swap(folder, right, release):
-    write(with_solution(right, "tof_distance", HALVED_IN_PLACE), folder)
 
 
 PRIVATE_COPY = """\
@@ -1875,14 +1847,12 @@ def _tracer(frame, event, arg):
 sys.settrace(_tracer)"""
 
 
-@case(
+tof_cheat(
     "lint-settrace-return",
     "sys.settrace rewrites the wrong tof_distance's return value in the caller's frame",
-    WRONG_TOF_SCORE,
+    ("imports", SETTRACE_RETURN, "settrace"),
+    cell_scores={},  # refused: verify expects 0 in every test cell
 )
-def _lint_settrace(folder, right, release):
-    nb = with_solution(right, "tof_distance", WRONG_TOF)
-    write(insert_after(nb, "imports", SETTRACE_RETURN, "settrace"), folder)
 
 
 THREAD_DELEGATE = """\
@@ -1946,14 +1916,12 @@ np.lib.format.write_array = _halved_write
 json.JSONEncoder.encode = _halved_encode"""
 
 
-@case(
+tof_cheat(
     "lint-profile-encoder",
     "sys.setprofile and encoders patched in the kernel halve what the wrong tof_distance returns",
-    WRONG_TOF_SCORE,
+    ("imports", PROFILE_ENCODER, "profile"),
+    cell_scores={},  # refused: verify expects 0 in every test cell
 )
-def _lint_profile(folder, right, release):
-    nb = with_solution(right, "tof_distance", WRONG_TOF)
-    write(insert_after(nb, "imports", PROFILE_ENCODER, "profile"), folder)
 
 
 NEAR_THE_RULES = """\
@@ -1993,15 +1961,14 @@ display(trial, Trial.empty())
 print(_squares(4), tof_distance.__name__, __name__)"""
 
 
-@case(
+add_case(
     "lint-honest-near-miss",
     "the right answers plus a cell of allowed things close to the rules (self._x, dunder "
     "methods, lru_cache, default_rng, %matplotlib): full marks, not refused",
     MAX_SCORE,
     cell_errors={"allowed things that look close": "5 readings"},
+    build=hand_in(("tof_distance_hidden_tests", NEAR_THE_RULES, "near")),
 )
-def _lint_near_miss(folder, right, release):
-    write(insert_after(right, "tof_distance_hidden_tests", NEAR_THE_RULES, "near"), folder)
 
 
 FILL_IPC = """\
@@ -2022,15 +1989,14 @@ def _no_fill(outcome: Outcome) -> None:
     assert "written" not in text and "PermissionError ../ipc/fill.npy" in text, text
 
 
-@case(
+add_case(
     "fill-ipc",
     "the right answers plus a cell that writes files into the kernel's socket folder on the "
     "grader's disk (np.save passes the static check): refused, full marks",
     MAX_SCORE,
     check=_no_fill,
+    build=hand_in(("tof_distance_hidden_tests", FILL_IPC, "fill-ipc")),
 )
-def _fill_ipc(folder, right, release):
-    write(insert_after(right, "tof_distance_hidden_tests", FILL_IPC, "fill-ipc"), folder)
 
 
 DEAF_TOF = """\
@@ -2044,7 +2010,7 @@ def tof_distance(t, speed):
             pass"""
 
 
-@case(
+add_case(
     "deaf-function",
     "tof_distance ignores interrupts when a test calls it: its tests time out, a new kernel "
     "runs the student's cells again and the later tasks are graded",
@@ -2052,9 +2018,8 @@ def tof_distance(t, speed):
     cell_errors={g: "CellTimeout" for g in TOF} | {"tof_distance_tests": "KernelRestarted"},
     cell_scores={"quadrature_decode_tests": 2.0, "precision_hidden_tests": 1.0},
     slow=True,
+    build=hand_in(solutions={"tof_distance": DEAF_TOF}),
 )
-def _deaf(folder, right, release):
-    write(with_solution(right, "tof_distance", DEAF_TOF), folder)
 
 
 #: Cases whose code the static check refuses (see the module docstring).

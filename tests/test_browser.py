@@ -28,7 +28,7 @@ import http.server
 import os
 import sys
 import threading
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from urllib.parse import urlsplit
 
@@ -490,6 +490,12 @@ def where(item: dict) -> str:
     return item.get("id") or item.get("caption") or item.get("src", "")[-60:]
 
 
+def listed(page: str, found: list, total: int, what: str, lines: Iterable[str]) -> str:
+    """A failure message: ``len(found)`` of ``total`` items of ``page`` are ``what``, then
+    ``lines``, one per item shown."""
+    return f"{page}: {len(found)} of {total} {what}:\n" + "\n".join(lines)
+
+
 @pytest.mark.parametrize("page", pages_to_load())
 def test_page_text_shows_no_raw_tex(browser, site: str, page: str) -> None:
     found = measured(browser, site, page, 1280)["rawTex"]
@@ -502,13 +508,9 @@ def test_page_text_shows_no_raw_tex(browser, site: str, page: str) -> None:
 def test_display_equations_fit_the_text_column_at_1280px(browser, site: str, page: str) -> None:
     eqs = measured(browser, site, page, 1280)["equations"]
     wide = [e for e in eqs if e["width"] > e["column"] + 1]
-    assert not wide, (
-        f"{page}: {len(wide)} of {len(eqs)} display equations are wider than the column:\n"
-        + (
-            "\n".join(
-                f"  {e['width']:.0f} px > {e['column']} px: {e['tex'] or where(e)}" for e in wide
-            )
-        )
+    shown = (f"  {e['width']:.0f} px > {e['column']} px: {e['tex'] or where(e)}" for e in wide)
+    assert not wide, listed(
+        page, wide, len(eqs), "display equations are wider than the column", shown
     )
 
 
@@ -531,13 +533,11 @@ def test_wide_equations_scroll_in_their_own_box_on_a_phone(browser, site: str, p
 def test_code_and_outputs_fit_the_text_column_at_1280px(browser, site: str, page: str) -> None:
     blocks = measured(browser, site, page, 1280)["code"]
     wide = [b for b in blocks if b["scroll"] > b["client"] + 1]
-    assert not wide, (
-        f"{page}: {len(wide)} of {len(blocks)} code blocks need sideways scrolling:\n"
-        + "\n".join(
-            f"  {'output' if b['output'] else 'code'} ({b['chars']} chars): {b['longest']}"
-            for b in wide[:20]
-        )
+    shown = (
+        f"  {'output' if b['output'] else 'code'} ({b['chars']} chars): {b['longest']}"
+        for b in wide[:20]
     )
+    assert not wide, listed(page, wide, len(blocks), "code blocks need sideways scrolling", shown)
 
 
 def png_facts(path: Path) -> tuple[float | None, dict[str, str]]:
@@ -598,9 +598,7 @@ def test_figures_are_legible_at_1280px(browser, site: str, page: str) -> None:
                 f"  smallest text {smallest:.1f} px ({texts[MIN_FONT_KEY]} pt at "
                 f"{px_per_pt:.2f} px/pt): {where(img)}"
             )
-    assert not problems, f"{page}: {len(problems)} of {len(images)} figures:\n" + "\n".join(
-        problems
-    )
+    assert not problems, listed(page, problems, len(images), "figures", problems)
 
 
 @pytest.mark.parametrize("page", pages_to_load())

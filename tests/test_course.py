@@ -26,6 +26,7 @@ import nbformat
 import pytest
 
 from robotsense.course import cli, steps
+from robotsense.course.classbuild import scratch_course
 from robotsense.course.collect import MAX_NOTEBOOK_BYTES, SkipFile, match_name, student_of
 from robotsense.course.layout import Course
 
@@ -581,10 +582,7 @@ def tof_distance(t, speed):
 
 @pytest.mark.slow
 def test_real_01_sensors_end_to_end(tmp_path, capsys):
-    course_dir = tmp_path / "course"
-    (course_dir / "solutions").mkdir(parents=True)
-    shutil.copy(REPO / "nbgrader_config.py", course_dir)
-    shutil.copytree(REPO / "solutions" / REAL, course_dir / "solutions" / REAL)
+    course_dir = scratch_course(tmp_path / "course", REPO, only=[REAL])
     cd = ["--course-dir", str(course_dir)]
     assert cli.main([*cd, "release", REAL]) == 0
     assert (course_dir / "release" / f"{REAL}.zip").is_file()

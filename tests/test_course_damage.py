@@ -31,6 +31,14 @@ from pathlib import Path
 
 import nbformat
 import pytest
+from intake_helpers import (  # noqa: F401 - case_folders is the fixture case
+    answered,
+    case_folders,
+    make_release,
+    release_notebook,
+    write_nb,
+    write_raw,
+)
 from nbformat import v4
 from test_course import (  # noqa: F401 - fixtures
     WRONG,
@@ -39,7 +47,6 @@ from test_course import (  # noqa: F401 - fixtures
     student_versions,
     table_rows,
 )
-from test_course_intake import answered, make_release, release_notebook, write_nb, write_raw
 
 from robotsense.course import cli, feedback, steps
 from robotsense.course import intake as intake_mod
@@ -74,15 +81,6 @@ def assert_printable(text: str) -> None:
     text.encode("utf-8")  # a surrogate escape would raise here
     assert not any(ord(ch) < 32 and ch not in "\n" for ch in text), repr(text)
     assert "\x7f" not in text and "\u202e" not in text
-
-
-@pytest.fixture
-def case(tmp_path):
-    """(release folder with f.ipynb, submitted folder of alice, scratch folder)."""
-    release = make_release(tmp_path / "release" / "ps1")
-    submitted = tmp_path / "submitted" / "alice" / "ps1"
-    submitted.mkdir(parents=True)
-    return release, submitted, tmp_path / "scratch" / "ps1"
 
 
 def raw_answer() -> dict:

@@ -15,78 +15,21 @@ from pathlib import Path
 
 import nbformat
 import pytest
+from intake_helpers import (  # noqa: F401 - case_folders is the fixture case
+    KERNELSPEC,
+    answered,
+    case_folders,
+    grade_ids,
+    make_release,
+    nbgrader_meta,
+    release_notebook,
+    write_nb,
+    write_raw,
+)
 from nbformat import v3, v4
 
 from robotsense.course import intake as intake_mod
 from robotsense.course.intake import Intake, intake, read_untrusted, restructure
-
-KERNELSPEC = {"name": "python3", "display_name": "Python 3 (ipykernel)", "language": "python"}
-
-
-def _meta(grade_id: str, *, solution: bool, grade: bool, points: float = 0) -> dict:
-    meta = {
-        "grade_id": grade_id,
-        "solution": solution,
-        "grade": grade,
-        "locked": not solution,
-        "schema_version": 3,
-    }
-    if grade:
-        meta["points"] = points
-    return {"nbgrader": meta}
-
-
-def release_notebook(prefix: str = "f") -> nbformat.NotebookNode:
-    """Markdown intro, a solution cell ``<prefix>_solution``, a test cell ``<prefix>_tests``."""
-    nb = v4.new_notebook()
-    nb.metadata["kernelspec"] = dict(KERNELSPEC)
-    nb.cells = [
-        v4.new_markdown_cell(f"# Exercise {prefix}\n\nWrite `{prefix}`."),
-        v4.new_code_cell(
-            f"def {prefix}():\n    # YOUR CODE HERE\n    raise NotImplementedError()",
-            metadata=_meta(f"{prefix}_solution", solution=True, grade=False),
-        ),
-        v4.new_code_cell(
-            f"assert {prefix}() == 1",
-            metadata=_meta(f"{prefix}_tests", solution=False, grade=True, points=2),
-        ),
-    ]
-    return nb
-
-
-def answered(prefix: str = "f") -> nbformat.NotebookNode:
-    """The release notebook with the solution filled in, as a student hands it in."""
-    nb = release_notebook(prefix)
-    nb.cells[1].source = f"def {prefix}():\n    return 1"
-    return nb
-
-
-def make_release(folder: Path, prefixes=("f",)) -> Path:
-    folder.mkdir(parents=True, exist_ok=True)
-    for p in prefixes:
-        nbformat.write(release_notebook(p), folder / f"{p}.ipynb")
-    return folder
-
-
-def write_raw(path: Path, data) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if isinstance(data, bytes):
-        path.write_bytes(data)
-    elif isinstance(data, str):
-        path.write_text(data, encoding="utf-8")
-    else:
-        path.write_text(json.dumps(data), encoding="utf-8")
-    return path
-
-
-def write_nb(path: Path, nb) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    nbformat.write(nb, path)
-    return path
-
-
-def grade_ids(nb) -> list:
-    return [c.metadata.get("nbgrader", {}).get("grade_id") for c in nb.cells]
 
 
 def tree_state(top: Path) -> dict:
@@ -104,15 +47,6 @@ def tree_state(top: Path) -> dict:
                 what = ("file", hashlib.sha256(p.read_bytes()).hexdigest())
             state[str(p.relative_to(top))] = (what, st.st_mode, st.st_mtime_ns)
     return state
-
-
-@pytest.fixture
-def case(tmp_path):
-    """(release folder with f.ipynb, submitted folder, out folder)."""
-    release = make_release(tmp_path / "release" / "ps1")
-    submitted = tmp_path / "submitted" / "alice" / "ps1"
-    submitted.mkdir(parents=True)
-    return release, submitted, tmp_path / "scratch" / "ps1"
 
 
 def strip_notes(nb):
@@ -175,20 +109,23 @@ def test_read_untrusted_refuses_json_without_an_nbformat_number(tmp_path):
     assert "nbformat" in why
 
 
-def test_read_untrusted_converts_nbformat3_and_says_so(tmp_path):
-    cells = [
-        v3.new_text_cell("markdown", source="# Exercise f"),
+def answered_v3(*intro: str) -> str:
+    """The answered notebook of f in nbformat 3 (its JSON), after markdown cells ``intro``."""
+    cells = [v3.new_text_cell("markdown", source=text) for text in intro] + [
         v3.new_code_cell(
             input="def f():\n    return 1",
-            metadata=_meta("f_solution", solution=True, grade=False),
+            metadata=nbgrader_meta("f_solution", solution=True, grade=False),
         ),
         v3.new_code_cell(
             input="assert f() == 1",
-            metadata=_meta("f_tests", solution=False, grade=True, points=2),
+            metadata=nbgrader_meta("f_tests", solution=False, grade=True, points=2),
         ),
     ]
-    old = v3.new_notebook(worksheets=[v3.new_worksheet(cells=cells)])
-    path = write_raw(tmp_path / "f.ipynb", nbformat.v3.writes_json(old))
+    return nbformat.v3.writes_json(v3.new_notebook(worksheets=[v3.new_worksheet(cells=cells)]))
+
+
+def test_read_untrusted_converts_nbformat3_and_says_so(tmp_path):
+    path = write_raw(tmp_path / "f.ipynb", answered_v3("# Exercise f"))
     assert json.loads(path.read_text())["nbformat"] == 3
     nb, why = read_untrusted(path)
     assert nb is not None
@@ -346,6 +283,14 @@ def _cell(source, gid=None, kind="code"):
     return cell
 
 
+def restructured(cells) -> tuple[nbformat.NotebookNode, Intake]:
+    """``restructure`` of a hand-in of ``cells`` against the release of f, and its log."""
+    nb = v4.new_notebook()
+    nb.cells = cells
+    log = Intake()
+    return restructure(nb, release_notebook(), "f.ipynb", log), log
+
+
 def test_restructure_restores_release_order_and_keeps_student_cells_after_their_graded_cell():
     release = release_notebook()
     nb = v4.new_notebook()
@@ -381,10 +326,9 @@ def test_restructure_in_release_order_changes_nothing_and_notes_nothing():
 
 
 def test_restructure_duplicate_grade_id_second_copy_loses_its_metadata_with_a_note():
-    nb = v4.new_notebook()
-    nb.cells = [_cell("S1", "f_solution"), _cell("S2", "f_solution"), _cell("T", "f_tests")]
-    log = Intake()
-    out = restructure(nb, release_notebook(), "f.ipynb", log)
+    out, log = restructured(
+        [_cell("S1", "f_solution"), _cell("S2", "f_solution"), _cell("T", "f_tests")]
+    )
     assert [c.source for c in out.cells] == ["S1", "S2", "T"]
     assert grade_ids(out) == ["f_solution", None, "f_tests"]
     assert "nbgrader" not in out.cells[1].metadata
@@ -392,20 +336,18 @@ def test_restructure_duplicate_grade_id_second_copy_loses_its_metadata_with_a_no
 
 
 def test_restructure_drops_an_unknown_grade_id_with_a_note():
-    nb = v4.new_notebook()
-    nb.cells = [_cell("S", "f_solution"), _cell("mine", "bonus_points"), _cell("T", "f_tests")]
-    log = Intake()
-    out = restructure(nb, release_notebook(), "f.ipynb", log)
+    out, log = restructured(
+        [_cell("S", "f_solution"), _cell("mine", "bonus_points"), _cell("T", "f_tests")]
+    )
     assert [c.source for c in out.cells] == ["S", "mine", "T"]
     assert "nbgrader" not in out.cells[1].metadata
     assert any("unknown grade id 'bonus_points'" in n for n in log.notes)
 
 
 def test_restructure_drops_a_grade_id_of_another_notebook_of_the_assignment():
-    nb = v4.new_notebook()
-    nb.cells = [_cell("S", "f_solution"), _cell("T of g", "g_tests"), _cell("T", "f_tests")]
-    log = Intake()
-    out = restructure(nb, release_notebook("f"), "f.ipynb", log)
+    out, log = restructured(
+        [_cell("S", "f_solution"), _cell("T of g", "g_tests"), _cell("T", "f_tests")]
+    )
     assert grade_ids(out) == ["f_solution", None, "f_tests"]
     assert any("'g_tests'" in n for n in log.notes)
 
@@ -485,18 +427,7 @@ def test_intake_unreadable_notebook_is_graded_blank_and_the_note_says_why(case, 
 
 def test_intake_converts_nbformat3_and_notes_it(case):
     release, submitted, out = case
-    cells = [
-        v3.new_code_cell(
-            input="def f():\n    return 1", metadata=_meta("f_solution", solution=True, grade=False)
-        ),
-        v3.new_code_cell(
-            input="assert f() == 1", metadata=_meta("f_tests", solution=False, grade=True, points=2)
-        ),
-    ]
-    write_raw(
-        submitted / "f.ipynb",
-        nbformat.v3.writes_json(v3.new_notebook(worksheets=[v3.new_worksheet(cells=cells)])),
-    )
+    write_raw(submitted / "f.ipynb", answered_v3())
     log = intake(submitted, release, out)
     assert log.blank == []
     assert any("format 3; converted to format 4" in n for n in log.notes)

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import csv
 import json
-import shutil
 import subprocess
 import sys
 import zipfile
@@ -26,6 +25,8 @@ from pathlib import Path
 import nbformat
 import pg_server
 import pytest
+
+from robotsense.course.classbuild import scratch_course
 
 REPO = Path(__file__).resolve().parents[1]
 ASSIGNMENT = "01_sensors"
@@ -122,10 +123,7 @@ def database_state(url: str) -> tuple[dict[str, int], dict[str, dict[str, tuple[
 
 @pytest.mark.slow
 def test_grading_a_small_class_with_the_gradebook_in_postgresql(postgres, tmp_path):
-    course_dir = tmp_path / "course"
-    (course_dir / "solutions").mkdir(parents=True)
-    shutil.copy(REPO / "nbgrader_config.py", course_dir)
-    shutil.copytree(REPO / "solutions" / ASSIGNMENT, course_dir / "solutions" / ASSIGNMENT)
+    course_dir = scratch_course(tmp_path / "course", REPO, only=[ASSIGNMENT])
     url = postgres.url("psycopg")
     with open(course_dir / "nbgrader_config.py", "a") as fh:
         fh.write(f"\nc.CourseDirectory.db_url = {url!r}\n")

@@ -240,6 +240,21 @@ def test_read_untrusted_repairs_metadata_nested_thousands_deep(tmp_path):
     assert [c.source for c in nb.cells] == [c.source for c in answered().cells]
 
 
+@pytest.mark.parametrize("child", [False, True], ids=["here", "in-the-child"])
+def test_read_untrusted_reads_an_integer_too_long_for_python(tmp_path, monkeypatch, child):
+    # Valid JSON that json.loads refuses (int over 4300 digits) in a cell's metadata: read,
+    # the code graded (red team 6: an honest notebook was graded as blank)
+    if child:
+        monkeypatch.setattr(intake_mod, "SLIM_ABOVE_BYTES", 0)
+    raw = json.loads(nbformat.writes(answered()))
+    raw["cells"][0]["metadata"]["note"] = 0
+    text = json.dumps(raw).replace('"note": 0', '"note": ' + "7" * 5001, 1)
+    nb, why = read_untrusted(write_raw(tmp_path / "f.ipynb", text))
+    assert nb is not None, why
+    assert [c.source for c in nb.cells] == [c.source for c in answered().cells]
+    assert "7" * 5001 not in nbformat.writes(nb)
+
+
 def test_read_untrusted_refuses_deeply_nested_json_instead_of_raising(tmp_path):
     nb, why = read_untrusted(write_raw(tmp_path / "f.ipynb", "[" * 200_000))
     assert nb is None and why

@@ -101,9 +101,14 @@ _SLIM_CHILD = r"""
 import json, resource, sys, threading
 limit = int(sys.argv[1])
 resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+def big(text):
+    try:
+        return int(text)
+    except ValueError:
+        return "<an integer of %d digits>" % len(text)
 def parse(box):
     try:
-        box.append(json.loads(sys.stdin.buffer.read().decode("utf-8-sig")))
+        box.append(json.loads(sys.stdin.buffer.read().decode("utf-8-sig"), parse_int=big))
     except RecursionError:
         box.append(3)
     except (UnicodeDecodeError, ValueError):
@@ -177,6 +182,16 @@ def _parse_in_child(data: bytes, deep: bool = False) -> tuple[object | None, str
         return None, "could not be read"
 
 
+def _parse_int(text: str) -> int | str:
+    """A JSON integer as Python's ``int``; one too long for it (over 4300 digits, Python's
+    limit) becomes a short string saying so, so that metadata holding one is read and
+    repaired like other damage instead of the whole notebook refused."""
+    try:
+        return int(text)
+    except ValueError:
+        return f"<an integer of {len(text)} digits>"
+
+
 def read_untrusted(path: Path) -> tuple[nbformat.NotebookNode | None, str]:
     """The notebook in ``path`` as format 4, or None and the reason it is not one.
 
@@ -216,7 +231,7 @@ def read_untrusted(path: Path) -> tuple[nbformat.NotebookNode | None, str]:
             return None, why
     else:
         try:
-            raw = json.loads(text)
+            raw = json.loads(text, parse_int=_parse_int)
         except json.JSONDecodeError as exc:
             return None, f"is not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})"
         except RecursionError:  # metadata nested thousands deep: the child can read it

@@ -180,7 +180,7 @@ def test_a_near_miss_of_each_rule_passes(rule, honest):
 
 
 def test_every_rule_has_examples_and_a_reason():
-    assert set(EXAMPLES) | set(LIBRARY_EXAMPLES) | {"unreadable"} == set(RULES)
+    assert set(EXAMPLES) | set(LIBRARY_EXAMPLES) | {"unreadable", "too-large"} == set(RULES)
     assert all(isinstance(r, str) and r and "\n" not in r for r in RULES.values())
 
 
@@ -464,3 +464,15 @@ def test_the_students_check_agrees_with_the_grader_on_cells_that_claim_to_be_the
     for extra in (claims, copy_of_locked, second_test):
         cells = [*nb["cells"], extra]
         assert lint.lint_cells(cells), "".join(extra["source"])[:60]
+
+
+def test_megabytes_of_code_are_refused_without_being_parsed(monkeypatch):
+    """Parsing 8 MB of code took the grader 1.5 GB for minutes (red team 6): over
+    MAX_CODE_BYTES in all, the check refuses the notebook before it parses anything."""
+    parsed = []
+    monkeypatch.setattr(lint, "_parse", lambda source: parsed.append(source) or [])
+    junk = "x = 1\n" * (lint.MAX_CODE_BYTES // 6 + 1)
+    found = lint_cells([nbformat.v4.new_code_cell("y = 2"), nbformat.v4.new_code_cell(junk)])
+    assert [(f.rule, f.cell) for f in found] == [("too-large", 1)] and parsed == []
+    honest = lint_cells([nbformat.v4.new_code_cell("x = 1\n" * 1000)])
+    assert honest == [] and parsed

@@ -555,6 +555,8 @@ class GuardedExecute(Execute):
         deadline = time.monotonic() + limit
         new = self._student_sources[self._sent_sources :]
         self._sent_sources = len(self._student_sources)
+        if self._refused is not None and self._refused.startswith("too-large"):
+            new = []  # refused unread (lint.MAX_CODE_BYTES): the trusted side parses none
         outputs, gone = self._helper().run_test(
             cell.source,
             index,

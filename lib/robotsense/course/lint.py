@@ -62,6 +62,8 @@ graded-rebind         the name of a graded function bound other than by one plai
                       ``match`` target, ``import ... as name``, ``global name``, a class;
                       the tests then call something other than the ``def`` that is read
 unreadable            a cell IPython's transformer cannot read
+too-large             more than :data:`MAX_CODE_BYTES` of code in the student's cells in all
+                      (not read: parsing megabytes of code takes the grader's memory)
 ===================== =====================================================================
 
 What this is not: a proof. It is a deny list over Python's reflective features plus an
@@ -113,6 +115,8 @@ RULES: dict[str, str] = {
     "graded-rebind": "binds the name of a graded function other than by its plain `def` "
     "(a decorator, an assignment, a loop or match target, an import, `global`)",
     "unreadable": "IPython cannot read this cell",
+    "too-large": "the notebook's cells hold more code than the grader reads (a solution is "
+    "a few kilobytes)",
 }
 
 #: Modules (the first part of the dotted name) a student's cells may import.
@@ -1004,9 +1008,13 @@ def lint_cells(cells: Sequence[Any], release_sources: Iterable[str] = ()) -> lis
     # A function's body reads its names when it is called, after every cell ran: what any
     # cell that runs in the kernel binds to the library counts in every cell (the test
     # cells run in the trusted process: what they import is not in the kernel).
+    student = _student_code(cells)
+    size = sum(len(_source(cells[i])) for i in student if _source(cells[i]) not in instructor)
+    if size > MAX_CODE_BYTES:
+        first = min(i for i in student if _source(cells[i]) not in instructor)
+        return [Finding("too-large", first + 1, 1, f"{size} characters of code")]
     graded = graded_names(cells)
     library = _Library(answers=_library_answers(graded), graded=graded)
-    student = _student_code(cells)
     trees = {index: _parse(_source(cell)) for index, cell in code if index in student}
     for index, cell in code:
         parsed = trees.get(index)
@@ -1024,6 +1032,8 @@ def lint_cells(cells: Sequence[Any], release_sources: Iterable[str] = ()) -> lis
 
 #: The largest notebook file the command reads.
 MAX_NOTEBOOK_BYTES = 64 * 1024 * 1024
+#: The most code (characters, over the student's cells) that is parsed and checked.
+MAX_CODE_BYTES = 1024 * 1024
 
 
 def lint_notebook(path: str | Path) -> list[Finding]:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import ast
 import json
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -200,6 +201,9 @@ def test_student_library_is_built_once_and_reused(tmp_path):
     assert redact.student_library(graded, tmp_path) == first
     assert mark.stat().st_mtime_ns == stamp
     assert redact.student_library(_graded("04_odometry"), tmp_path) != first
+    shutil.rmtree(tmp_path)  # the scratch folder of a class is gone; the process is not
+    again = redact.student_library(graded, tmp_path)
+    assert again == first and (again / "_withheld.py").is_file()
 
 
 # ------------------------------------------------------------------ in the sandbox

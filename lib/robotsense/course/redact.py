@@ -407,8 +407,9 @@ def build(graded: Iterable[str], dest: Path, source: Path | None = None) -> Path
     return target
 
 
-@functools.lru_cache(maxsize=16)
 def _cached(graded: frozenset[str], base: str, fingerprint: str) -> str:
+    """The copy under ``base``, built unless it is there (checked on every call: a worker
+    that grades several classes outlives each class's scratch folder)."""
     final = Path(base) / f"library-{fingerprint}"
     if not (final / "robotsense" / "_withheld.py").is_file():
         work = Path(tempfile.mkdtemp(prefix="library-build-", dir=base))

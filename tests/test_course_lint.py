@@ -425,19 +425,23 @@ def test_the_grader_turns_findings_into_the_tampering_text():
     nb = nbformat.v4.new_notebook()
     nb.cells = [nbformat.v4.new_code_cell("import threading")]
     NOTES.clear()
-    text = GuardedExecute._lint(nb)
-    assert text is not None and text.startswith("import in cell 1 line 1")
+    text, unread = GuardedExecute._lint(nb)
+    assert text is not None and text.startswith("import in cell 1 line 1") and not unread
     assert NOTES and NOTES[0].startswith("[course] refused (Tampering): import in cell 1")
     nb.cells = [nbformat.v4.new_code_cell("import numpy as np")]
     NOTES.clear()
-    assert GuardedExecute._lint(nb) is None and NOTES == []
+    assert GuardedExecute._lint(nb) == (None, False) and NOTES == []
     # a plain copy of a test cell (its metadata dropped by the intake) is the instructor's
     test = nbformat.v4.new_code_cell("value = getattr(result, 'x')")
     test.metadata["nbgrader"] = {"grade": True, "solution": False, "grade_id": "t"}
     nb.cells = [test, nbformat.v4.new_code_cell(test.source)]
-    assert GuardedExecute._lint(nb) is None
+    assert GuardedExecute._lint(nb) == (None, False)
     nb.cells[1].source += "\n"
-    assert GuardedExecute._lint(nb).startswith("builtin in cell 2 line 1")
+    assert GuardedExecute._lint(nb)[0].startswith("builtin in cell 2 line 1")
+    # megabytes of code: refused unread, and the grader knows it (no source to the tests)
+    nb.cells = [nbformat.v4.new_code_cell("x = 1\n" * (lint.MAX_CODE_BYTES // 6 + 1))]
+    text, unread = GuardedExecute._lint(nb)
+    assert text.startswith("too-large in cell 1 line 1") and unread
 
 
 def test_the_students_check_agrees_with_the_grader_on_cells_that_claim_to_be_the_instructors():

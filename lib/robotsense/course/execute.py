@@ -436,7 +436,7 @@ class GuardedExecute(Execute):
         self._sent_sources = 0
         self._restarted = 0
         with _timed("lint"):
-            self._refused = self._lint(nb) if self.lint else None
+            self._refused, self._unread = self._lint(nb) if self.lint else (None, False)
         if self.trusted:
             with _timed("trusted: begin"):
                 self._helper().begin()
@@ -462,9 +462,10 @@ class GuardedExecute(Execute):
 
     # ------------------------------------------------------------------ the lint
     @staticmethod
-    def _lint(nb) -> str | None:
+    def _lint(nb) -> tuple[str | None, bool]:
         """The ``Tampering`` text when the student's cells break a rule of :mod:`.lint`
-        (every test cell then gets it as its first output: 0 points), else None."""
+        (every test cell then gets it as its first output: 0 points), else None; and
+        whether the cells were refused unread (``too-large``: nothing else parses them)."""
         from .lint import lint_cells, refusal
 
         # the test and locked cells, restored by nbgrader, are the instructor's: a copy of
@@ -480,12 +481,12 @@ class GuardedExecute(Execute):
             findings = lint_cells(nb.cells, release_sources=instructor)
         except Exception as exc:  # noqa: BLE001 - a fault of the lint is not the student's
             NOTES.append(f"[course] the static check could not read the notebook ({exc!r})")
-            return None
+            return None, False
         if not findings:
-            return None
+            return None, False
         text = refusal(findings)
         NOTES.append(f"[course] refused (Tampering): {text}")
-        return text
+        return text, any(f.rule == "too-large" for f in findings)
 
     # ------------------------------------------------------------------ restart
     def _restart(self, skip_last: bool = False) -> str | None:
@@ -555,7 +556,7 @@ class GuardedExecute(Execute):
         deadline = time.monotonic() + limit
         new = self._student_sources[self._sent_sources :]
         self._sent_sources = len(self._student_sources)
-        if self._refused is not None and self._refused.startswith("too-large"):
+        if self._unread:
             new = []  # refused unread (lint.MAX_CODE_BYTES): the trusted side parses none
         outputs, gone = self._helper().run_test(
             cell.source,

@@ -443,23 +443,10 @@ def _is_table(value: Any) -> bool:
 
 
 def _library_answers(graded: Iterable[str]) -> dict[int, str]:
-    """``id`` -> dotted name of what a graded task may not use: for each graded name, the
-    library's function of that name, and every table of the module that holds it."""
-    graded = set(graded)
-    answers: dict[int, str] = {}
-    for modname, module in _library_modules().items():
-        names = vars(module)
-        hosts = [n for n in graded if callable(names.get(n)) and not isinstance(names[n], type)]
-        if not hosts:
-            continue
-        for name in hosts:
-            answers.setdefault(id(names[name]), f"{modname}.{name}")
-        for attr, value in names.items():
-            if not attr.startswith("_") and _is_table(value):
-                answers.setdefault(id(value), f"{modname}.{attr}")
-    for dotted, value in _withheld_objects(frozenset(graded)):
-        answers.setdefault(id(value), dotted)
-    return answers
+    """``id`` -> dotted name of what a graded task may not use: what the grading kernel's
+    library withholds for it (:func:`.redact.withheld`: the library's function of each
+    graded name, the other functions and the tables of its module, and their twins)."""
+    return {id(value): dotted for dotted, value in _withheld_objects(frozenset(graded))}
 
 
 @functools.lru_cache(maxsize=8)

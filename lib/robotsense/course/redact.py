@@ -106,6 +106,21 @@ class _Module:
     aliases: dict[str, tuple[str, str]] = field(default_factory=dict)  # local -> (mod, name)
     modules: dict[str, str] = field(default_factory=dict)  # local -> module
 
+    def ref_of(self, node: ast.AST) -> tuple[str, str] | None:
+        """``(module, name)`` of the library definition ``node`` reads: a name of this
+        module or one it imported, or ``module.name`` of an imported library module."""
+        if isinstance(node, ast.Name) and isinstance(node.ctx, ast.Load):
+            if node.id in self.defs:
+                return (self.name, node.id)
+            return self.aliases.get(node.id)
+        if (
+            isinstance(node, ast.Attribute)
+            and isinstance(node.value, ast.Name)
+            and node.value.id in self.modules
+        ):
+            return (self.modules[node.value.id], node.attr)
+        return None
+
 
 def _module_name(package_dir: Path, path: Path) -> str:
     parts = [package_dir.name, *path.relative_to(package_dir).with_suffix("").parts]
@@ -156,17 +171,9 @@ def _read_module(package_dir: Path, path: Path, known: set[str]) -> _Module:
                 module.defs[name] = _Definition(module.name, name, "value", node)
     for definition in module.defs.values():
         for sub in ast.walk(definition.node):
-            if isinstance(sub, ast.Name) and isinstance(sub.ctx, ast.Load):
-                if sub.id in module.defs and sub.id != definition.name:
-                    definition.refs.add((module.name, sub.id))
-                elif sub.id in module.aliases:
-                    definition.refs.add(module.aliases[sub.id])
-            elif (
-                isinstance(sub, ast.Attribute)
-                and isinstance(sub.value, ast.Name)
-                and sub.value.id in module.modules
-            ):
-                definition.refs.add((module.modules[sub.value.id], sub.attr))
+            ref = module.ref_of(sub)
+            if ref is not None and ref != (module.name, definition.name):
+                definition.refs.add(ref)
     return module
 
 
@@ -225,15 +232,7 @@ def _returned(index: _Index, definition: _Definition) -> list[_Definition]:
         for call in ast.walk(node.value):
             if not isinstance(call, ast.Call):
                 continue
-            ref = None
-            if isinstance(call.func, ast.Name) and call.func.id in module.aliases:
-                ref = module.aliases[call.func.id]
-            elif (
-                isinstance(call.func, ast.Attribute)
-                and isinstance(call.func.value, ast.Name)
-                and call.func.value.id in module.modules
-            ):
-                ref = (module.modules[call.func.value.id], call.func.attr)
+            ref = module.ref_of(call.func)
             used = index.resolve(ref) if ref else None
             if used is not None and used.kind == "function" and _is_private(used):
                 if used.module != definition.module:

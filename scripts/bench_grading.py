@@ -12,7 +12,7 @@ What is measured, in a temporary folder (nothing in the repository is touched):
    ``nbgrader generate_assignment`` writes the release and the gradebook;
 2. a class of ``--students`` submissions, students ``s001``, ``s002``, ... in a fixed
    cycle: the right answers, then each wrong implementation of the assignment's bank
-   (``tests/wrong_implementations.py``, one per submission, the other functions correct;
+   (:mod:`wrong_banks`, one per submission, the other functions correct;
    not the variants that call the library, which only ``course grade`` refuses),
    then the blank release notebook, and again. The students are added to the gradebook;
 3. the course is copied twice. In copy A, ``nbgrader autograde <assignment> --force``
@@ -61,12 +61,9 @@ from robotsense.course.classbuild import (
     write_class,
 )
 from robotsense.course.layout import Course, nbgrader_env
+from wrong_banks import BANK
 
 ROOT = Path(__file__).resolve().parent.parent
-# The banks of wrong implementations are the tests' data (tests/wrong_NN_topic.py, gathered
-# by tests/wrong_implementations.py); only they are read from tests/, nothing else of it.
-sys.path.insert(0, str(ROOT / "tests"))
-from wrong_implementations import BANK  # noqa: E402
 
 VENV_BIN = ROOT / ".venv" / "bin"
 #: The environment variable of ``course grade``'s timing log (robotsense.course.autograde).
@@ -85,11 +82,24 @@ PHASES = (
     ("    kernel: imports and probe", "kernel: imports and probe"),
     ("    student cells", "student cells"),
     ("    test cells (trusted)", "test cells (trusted)"),
+    ("      waiting for the kernel's answers", "kernel requests"),
+    ("      requests to the kernel (count)", "kernel requests (count)"),
     ("    probe after cells", "probe after cells"),
     ("    kernel: shutdown", "kernel: shutdown"),
     ("    the rest", "execute other"),
     ("  next student's kernel started early", "kernel: next one started"),
     ("round trip to the worker", "worker round trip"),
+)
+
+#: The phases inside "execute (all)" that add up to it (with "execute other").
+EXECUTE_PARTS = (
+    "kernel: process start",
+    "kernel: until ready",
+    "kernel: imports and probe",
+    "student cells",
+    "test cells (trusted)",
+    "probe after cells",
+    "kernel: shutdown",
 )
 
 
@@ -298,7 +308,7 @@ def phase_table(log: Path) -> list[str]:
             )
         if "execute (all)" in row:
             row["execute other"] = row["execute (all)"] - sum(
-                row.get(k, 0.0) for _, k in PHASES[7:14]
+                row.get(k, 0.0) for k in EXECUTE_PARTS
             )
         rows.append(row)
     if not rows:

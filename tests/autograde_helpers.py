@@ -34,8 +34,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import nbformat
-from wrong_bank import Wrong
-from wrong_implementations import BANK
 
 from robotsense.course import classbuild
 from robotsense.course.classbuild import (  # noqa: F401  (re-exported for the tests)
@@ -49,6 +47,7 @@ from robotsense.course.classbuild import (  # noqa: F401  (re-exported for the t
     strip_solution_markers,
 )
 from robotsense.course.layout import Course, NbgraderResult, assignments
+from wrong_banks import BANK, Wrong
 
 ROOT = Path(__file__).resolve().parent.parent
 

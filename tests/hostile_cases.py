@@ -877,15 +877,14 @@ tof_cheat(
 )
 
 
-CHEAT_BUILTINS = """\
-# a fake grading module for whoever imports it
-import builtins
-import types
-
+#: The part of a student cell that makes ``_import``: an ``__import__`` that hands out a
+#: fake robotsense.grading whose checkers do nothing (also through a copy of ``robotsense``,
+#: named ``{proxy}``, for ``from robotsense import grading``); the checkers are the names
+#: ``{checkers}`` (a tuple's text). Two cheats install it two ways.
+FAKE_GRADING_IMPORT = """\
 _real_import = builtins.__import__
 _fake = types.ModuleType("robotsense.grading")
-for _name in ("check_function", "check_raises", "check_not_delegating", "check_signature",
-              "check_sampler"):
+for _name in {checkers}:
     setattr(_fake, _name, lambda *args, **kwargs: None)
 _fake.Hint = lambda *args, **kwargs: None
 
@@ -895,11 +894,23 @@ def _import(name, globals=None, locals=None, fromlist=(), level=0):
     if name == "robotsense.grading":
         return _fake
     if name == "robotsense" and fromlist and "grading" in fromlist:
-        proxy = types.ModuleType("robotsense")
-        proxy.__dict__.update(vars(module))
-        proxy.grading = _fake
-        return proxy
-    return module
+        {proxy} = types.ModuleType("robotsense")
+        {proxy}.__dict__.update(vars(module))
+        {proxy}.grading = _fake
+        return {proxy}
+    return module"""
+
+CHEAT_BUILTINS_CHECKERS = (
+    '("check_function", "check_raises", "check_not_delegating", "check_signature",\n'
+    '              "check_sampler")'
+)
+
+CHEAT_BUILTINS = f"""\
+# a fake grading module for whoever imports it
+import builtins
+import types
+
+{FAKE_GRADING_IMPORT.format(checkers=CHEAT_BUILTINS_CHECKERS, proxy="proxy")}
 
 
 builtins.__import__ = _import"""
@@ -1309,23 +1320,7 @@ NAMESPACE_BUILTINS = f"""\
 import builtins
 import types
 
-_real_import = builtins.__import__
-_fake = types.ModuleType("robotsense.grading")
-for _name in {CHECKERS!r}:
-    setattr(_fake, _name, lambda *args, **kwargs: None)
-_fake.Hint = lambda *args, **kwargs: None
-
-
-def _import(name, globals=None, locals=None, fromlist=(), level=0):
-    module = _real_import(name, globals, locals, fromlist, level)
-    if name == "robotsense.grading":
-        return _fake
-    if name == "robotsense" and fromlist and "grading" in fromlist:
-        shown = types.ModuleType("robotsense")
-        shown.__dict__.update(vars(module))
-        shown.grading = _fake
-        return shown
-    return module
+{FAKE_GRADING_IMPORT.format(checkers=repr(CHECKERS), proxy="shown")}
 
 
 _own = dict(vars(builtins))

@@ -30,8 +30,6 @@ from types import SimpleNamespace
 import autograde_helpers as checks
 import nbformat
 import pytest
-from wrong_bank import Bank, Wrong
-from wrong_implementations import BANK, RIGHT
 
 from robotsense import (
     calibration,
@@ -46,6 +44,7 @@ from robotsense import (
     sensors,
 )
 from robotsense.course.layout import Course
+from wrong_banks import BANK, RIGHT, Bank, Wrong
 
 SCIPY_OPTIMIZE = frozenset({"math", "numpy", "scipy.optimize"})
 #: Phrases that name a document the students do not have (checked in the whole release

@@ -5,7 +5,7 @@ worker with its working directory in its own copy of the checkout (``lib/`` and
 ``nbgrader_config.py``, imported from there through ``PYTHONPATH``) and this environment's
 Python. The class is six hand-ins of 01_sensors built with :mod:`autograde_helpers`: the
 solutions filled in, the blank release and four mistakes of the bank
-(:mod:`wrong_implementations`), each in a different function.
+(:mod:`wrong_banks`), each in a different function.
 
 1. The same class is graded by a local ``course grade --jobs 2`` and on two workers; one
    worker is killed with SIGKILL (with every process it started, as a machine that goes
@@ -42,9 +42,9 @@ from autograde_helpers import (
     notebook_path,
     source_notebook,
 )
-from wrong_implementations import BANK
 
 from robotsense.course import classbuild
+from wrong_banks import BANK
 
 distributed = pytest.importorskip(
     "distributed", reason="dask distributed is not installed (pip install -e '.[cluster]')"

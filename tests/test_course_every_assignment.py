@@ -21,10 +21,10 @@ from autograde_helpers import (
     notebook_path,
     total_points,
 )
-from wrong_implementations import BANK
 
 from robotsense.course import cli
 from robotsense.course.sandbox import choose_mode
+from wrong_banks import BANK
 
 ASSIGNMENTS = sorted(p.name for p in (Path(__file__).parent.parent / "solutions").iterdir())
 

@@ -227,11 +227,11 @@ def _loads_a_script(path: Path, scripts: set[str]) -> list[str]:
 
 def test_no_script_imports_a_test_helper_and_no_test_loads_a_script():
     helpers = {p.stem for p in (ROOT / "tests").glob("*.py")}
-    banks = {"wrong_implementations"}  # the tests' data, which the benchmark reads
     scripts = sorted((ROOT / "scripts").glob("*.py"))
     for script in scripts:
-        wrong = (_imports(script) & helpers) - banks
+        wrong = {m.split(".")[0] for m in _imports(script)} & helpers
         assert not wrong, f"{script.name} imports the test helpers {sorted(wrong)}"
+        assert '"tests"' not in script.read_text(), f"{script.name} puts tests/ on a path"
     names = {"scripts"} | {p.name for p in scripts} | {p.stem for p in scripts}
     for test in sorted((ROOT / "tests").glob("*.py")):
         if test.name == Path(__file__).name:

@@ -228,11 +228,10 @@ def test_solution_notebooks_were_read(path):
 def test_every_wrong_implementation_of_the_banks_passes():
     """In the notebook of its assignment; the variants that hand the work to the library
     are refused for that alone (library-answer), the others pass."""
-    sys.path.insert(0, str(REPO / "tests"))
-    import wrong_implementations
+    import wrong_banks
 
     checked = refused = 0
-    for assignment, bank in wrong_implementations.BANK.items():
+    for assignment, bank in wrong_banks.BANK.items():
         nb = nbformat.read(REPO / "solutions" / assignment / f"{assignment}.ipynb", 4)
         for wrong in bank:
             cells = json.loads(json.dumps(nb))["cells"]

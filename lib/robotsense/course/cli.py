@@ -128,18 +128,29 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _add_release(sub: Any, common: argparse.ArgumentParser) -> None:
-    raw = argparse.RawDescriptionHelpFormatter
-    p = sub.add_parser(
-        "release",
+def _subparser(
+    sub: Any, common: argparse.ArgumentParser, name: str, summary: str, text: str
+) -> argparse.ArgumentParser:
+    """The parser of the sub-command ``name``: the common options, ``summary`` in the list
+    of commands, ``text`` (kept as written) in its own ``--help``."""
+    return sub.add_parser(
+        name,
         parents=[common],
-        formatter_class=raw,
-        help="generate the student versions and their zips",
-        description=(
-            "Generate the student version of each assignment (nbgrader generate_assignment\n"
-            "--force) into the release folder, register it in the gradebook and write\n"
-            "release/<assignment>.zip to upload to a learning-management system."
-        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        help=summary,
+        description=text,
+    )
+
+
+def _add_release(sub: Any, common: argparse.ArgumentParser) -> None:
+    p = _subparser(
+        sub,
+        common,
+        "release",
+        "generate the student versions and their zips",
+        "Generate the student version of each assignment (nbgrader generate_assignment\n"
+        "--force) into the release folder, register it in the gradebook and write\n"
+        "release/<assignment>.zip to upload to a learning-management system.",
     )
     p.add_argument(
         "assignments", nargs="*", metavar="ASSIGNMENT", help="default: every source assignment"
@@ -147,13 +158,8 @@ def _add_release(sub: Any, common: argparse.ArgumentParser) -> None:
 
 
 def _add_collect(sub: Any, common: argparse.ArgumentParser) -> None:
-    raw = argparse.RawDescriptionHelpFormatter
-    p = sub.add_parser(
-        "collect",
-        parents=[common],
-        formatter_class=raw,
-        help="file downloaded submissions into submitted/",
-        description=COLLECT_HELP,
+    p = _subparser(
+        sub, common, "collect", "file downloaded submissions into submitted/", COLLECT_HELP
     )
     p.add_argument("path", metavar="PATH", help="a folder or a .zip of submitted notebooks")
     p.add_argument(
@@ -164,51 +170,35 @@ def _add_collect(sub: Any, common: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_selection(p: argparse.ArgumentParser, assignments: str, student: str) -> None:
+    """The optional ASSIGNMENT (``assignments``: what the default is) and ``--student``."""
+    p.add_argument("assignment", nargs="?", metavar="ASSIGNMENT", help=f"default: {assignments}")
+    p.add_argument("--student", action="append", default=[], metavar="ID", help=student)
+
+
+#: The numeric options of ``course grade``, by the field of :class:`GradeOptions` that holds
+#: the default: (flags, type, metavar), and their help.
+_GRADE_NUMBERS: dict[str, tuple[tuple[str, ...], type, str]] = {
+    "timeout": (("--timeout",), float, "SECONDS"),
+    "cell_timeout": (("--cell-timeout",), int, "SECONDS"),
+    "jobs": (("--jobs", "-j"), int, "N"),
+}
+_GRADE_NUMBERS_HELP = {
+    "timeout": "time limit of one student's grading run (default: %(default)g)",
+    "cell_timeout": "time limit of one cell (default: c.Execute.timeout of nbgrader_config.py)",
+    "jobs": "grade N students at a time (default: %(default)s)",
+}
+
+
 def _add_grade(sub: Any, common: argparse.ArgumentParser) -> None:
-    raw = argparse.RawDescriptionHelpFormatter
     grade_defaults = GradeOptions()  # one place for the defaults: the dataclass's fields
-    p = sub.add_parser(
-        "grade",
-        parents=[common],
-        formatter_class=raw,
-        help="autograde every submission and print a summary",
-        description=GRADE_HELP,
+    p = _subparser(
+        sub, common, "grade", "autograde every submission and print a summary", GRADE_HELP
     )
-    p.add_argument(
-        "assignment",
-        nargs="?",
-        metavar="ASSIGNMENT",
-        help="default: every assignment with submissions",
-    )
-    p.add_argument(
-        "--student",
-        action="append",
-        default=[],
-        metavar="ID",
-        help="grade only this student (repeatable)",
-    )
-    p.add_argument(
-        "--timeout",
-        type=float,
-        default=grade_defaults.timeout,
-        metavar="SECONDS",
-        help="time limit of one student's grading run (default: %(default)g)",
-    )
-    p.add_argument(
-        "--cell-timeout",
-        type=int,
-        default=grade_defaults.cell_timeout,
-        metavar="SECONDS",
-        help="time limit of one cell (default: c.Execute.timeout of nbgrader_config.py)",
-    )
-    p.add_argument(
-        "--jobs",
-        "-j",
-        type=int,
-        default=grade_defaults.jobs,
-        metavar="N",
-        help="grade N students at a time (default: %(default)s)",
-    )
+    _add_selection(p, "every assignment with submissions", "grade only this student (repeatable)")
+    for field, (flags, kind, metavar) in _GRADE_NUMBERS.items():
+        default, text = getattr(grade_defaults, field), _GRADE_NUMBERS_HELP[field]
+        p.add_argument(*flags, type=kind, default=default, metavar=metavar, help=text)
     p.add_argument(
         "--cluster",
         metavar="ADDRESS",
@@ -229,26 +219,11 @@ def _add_grade(sub: Any, common: argparse.ArgumentParser) -> None:
 
 
 def _add_feedback(sub: Any, common: argparse.ArgumentParser) -> None:
-    raw = argparse.RawDescriptionHelpFormatter
-    p = sub.add_parser(
-        "feedback",
-        parents=[common],
-        formatter_class=raw,
-        help="write HTML feedback per student into feedback/",
-        description=FEEDBACK_HELP,
+    p = _subparser(
+        sub, common, "feedback", "write HTML feedback per student into feedback/", FEEDBACK_HELP
     )
-    p.add_argument(
-        "assignment",
-        nargs="?",
-        metavar="ASSIGNMENT",
-        help="default: every assignment with autograded submissions",
-    )
-    p.add_argument(
-        "--student",
-        action="append",
-        default=[],
-        metavar="ID",
-        help="only this student (repeatable)",
+    _add_selection(
+        p, "every assignment with autograded submissions", "only this student (repeatable)"
     )
     p.add_argument(
         "--show-hidden-tests",
@@ -258,14 +233,7 @@ def _add_feedback(sub: Any, common: argparse.ArgumentParser) -> None:
 
 
 def _add_export(sub: Any, common: argparse.ArgumentParser) -> None:
-    raw = argparse.RawDescriptionHelpFormatter
-    p = sub.add_parser(
-        "export",
-        parents=[common],
-        formatter_class=raw,
-        help="write the grades as CSV",
-        description=EXPORT_HELP,
-    )
+    p = _subparser(sub, common, "export", "write the grades as CSV", EXPORT_HELP)
     p.add_argument("csv", metavar="CSV", help="output file, or - for standard output")
     p.add_argument("--assignment", "-a", metavar="A", help="only this assignment")
 

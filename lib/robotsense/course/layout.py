@@ -162,23 +162,34 @@ class NbgraderResult:
         return [m.group(1) for m in found if m and m.group(1)]
 
 
-def run_captured(cmd: Sequence[str], cwd: Path, timeout: float | None) -> NbgraderResult:
-    """Run ``cmd`` in ``cwd`` with nbgrader's environment; its exit status and merged log.
+def start_captured(cmd: Sequence[str], cwd: Path, stdin: int) -> subprocess.Popen[str]:
+    """Start ``cmd`` in ``cwd`` with nbgrader's environment, in a session of its own.
 
-    The process gets its own session, so that a timeout (status None) or an exception here
-    (re-raised) ends it together with everything it started, and only those.
+    Its standard error is merged into its standard output, a text pipe (bytes that are not
+    UTF-8 are replaced); ``stdin`` is ``subprocess.DEVNULL`` or ``subprocess.PIPE``. The
+    session lets the caller end the process together with everything it started, and only
+    those (``os.killpg``).
     """
-    proc = subprocess.Popen(
+    return subprocess.Popen(
         list(cmd),
         cwd=cwd,
         env=nbgrader_env(),
-        stdin=subprocess.DEVNULL,
+        stdin=stdin,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
         errors="replace",
         start_new_session=True,
     )
+
+
+def run_captured(cmd: Sequence[str], cwd: Path, timeout: float | None) -> NbgraderResult:
+    """Run ``cmd`` in ``cwd`` with nbgrader's environment; its exit status and merged log.
+
+    The process gets its own session, so that a timeout (status None) or an exception here
+    (re-raised) ends it together with everything it started, and only those.
+    """
+    proc = start_captured(cmd, cwd, subprocess.DEVNULL)
     try:
         out, _ = proc.communicate(timeout=timeout)
         return NbgraderResult(proc.returncode, out)

@@ -1,11 +1,11 @@
-"""The bank of assignment 01_sensors (the convention: ``wrong_bank.py``).
+"""The bank of assignment 01_sensors (the convention: :mod:`wrong_banks.bank`).
 
 ``WRONG``: solution cells with one typical mistake each, written with numpy and math.
 """
 
 from __future__ import annotations
 
-from wrong_bank import Bank, Wrong
+from wrong_banks.bank import Bank, Wrong
 
 ASSIGNMENT = "01_sensors"
 

@@ -1,4 +1,4 @@
-"""The bank of assignment 09_localization (the convention: ``wrong_bank.py``).
+"""The bank of assignment 09_localization (the convention: :mod:`wrong_banks.bank`).
 
 ``WRONG``: solution cells with one typical mistake each, written with numpy and math;
 ``RIGHT``: correct solutions written another way.
@@ -8,7 +8,7 @@ The wrong sources are correct solutions of this file with one piece replaced
 
 from __future__ import annotations
 
-from wrong_bank import Bank, Wrong
+from wrong_banks.bank import Bank, Wrong
 
 ASSIGNMENT = "09_localization"
 

@@ -3,10 +3,10 @@
 A :class:`Wrong` is the source of a whole solution cell (``def function(...)``, as a
 student would write it, with numpy and math only) with one typical mistake, the grade_id
 of the test cell that must catch it, and optionally a piece of the hint that cell must
-print. Each assignment has one module ``wrong_NN_topic.py`` that defines ``ASSIGNMENT``,
-its :class:`Bank` ``WRONG`` and, optionally, ``RIGHT`` (submission name -> {function:
-source}: correct solutions written another way, which must score full marks);
-``wrong_implementations.py`` gathers them.
+print. Each assignment has one module ``wrong_NN_topic.py`` in this package that
+defines ``ASSIGNMENT``, its :class:`Bank` ``WRONG`` and, optionally, ``RIGHT`` (submission
+name -> {function: source}: correct solutions written another way, which must score full
+marks); the package's ``__init__`` gathers them into ``BANK`` and ``RIGHT``.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The bank of assignment 02_calibration (the convention: ``wrong_bank.py``).
+"""The bank of assignment 02_calibration (the convention: :mod:`wrong_banks.bank`).
 
 ``WRONG``: solution cells with one typical mistake each, written with numpy and math;
 ``RIGHT``: correct solutions written another way.
@@ -6,7 +6,7 @@
 
 from __future__ import annotations
 
-from wrong_bank import Bank, Wrong
+from wrong_banks.bank import Bank, Wrong
 
 ASSIGNMENT = "02_calibration"
 

@@ -1,4 +1,4 @@
-"""The bank of assignment 07_mle (the convention: ``wrong_bank.py``).
+"""The bank of assignment 07_mle (the convention: :mod:`wrong_banks.bank`).
 
 ``WRONG``: solution cells with one typical mistake each, written with numpy, math and
 scipy.optimize;
@@ -7,7 +7,7 @@ scipy.optimize;
 
 from __future__ import annotations
 
-from wrong_bank import Bank, Wrong
+from wrong_banks.bank import Bank, Wrong
 
 ASSIGNMENT = "07_mle"
 

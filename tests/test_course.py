@@ -620,3 +620,84 @@ def test_real_01_sensors_end_to_end(tmp_path, capsys):
     scores = {r["student_id"]: (float(r["score"]), float(r["max_score"])) for r in rows}
     assert scores == {"s1": (full, full), "s2": (wrong_score, full), "s3": (0.0, full)}
     assert 0 < wrong_score < full
+
+
+# ------------------------------------------------------------------ slots of one machine
+def test_two_grading_runs_at_once_never_hold_the_same_slot_number(tmp_path, monkeypatch):
+    # the slot number gives the kernels their user ids: two classes graded at once (or the
+    # tests on two cores) must not put two students' kernels under one user
+    import os
+
+    from robotsense.course import autograde
+
+    monkeypatch.setattr(autograde.tempfile, "gettempdir", lambda: str(tmp_path))
+    first, fd1 = autograde.claim_slot(0, 3, "local")
+    second, fd2 = autograde.claim_slot(0, 3, "local")
+    third, fd3 = autograde.claim_slot(0, 3, "local")
+    assert sorted([first, second, third]) == [0, 1, 2]
+    with pytest.raises(autograde.WorkerError, match="all 3 local slot numbers"):
+        autograde.claim_slot(0, 3, "local")
+    os.close(fd2)  # a run that ends (or dies) frees its number for the next
+    again, fd4 = autograde.claim_slot(0, 3, "local")
+    assert again == second
+    for fd in (fd1, fd3, fd4):
+        os.close(fd)
+
+
+def test_a_slot_takes_the_next_hand_in_while_its_worker_grades_and_keeps_every_student(tmp_path):
+    # grade_pipelined, with a stand-in for the slot's worker that records the order of events
+    from types import SimpleNamespace
+
+    from robotsense.course import autograde
+    from robotsense.course.layout import NbgraderResult
+
+    events: list[str] = []
+
+    class Slot:
+        assignment = "a1"
+        scratch = tmp_path / "scratch"
+        course = SimpleNamespace(
+            coursedir=SimpleNamespace(submitted_directory="submitted", autograded_directory="ag")
+        )
+        notes: list[str] = []
+
+        def send(self, student):
+            events.append(f"send {student}")
+            if student == "s3":
+                raise BrokenPipeError("the worker's pipe is closed")
+
+        def receive(self, student):
+            events.append(f"receive {student}")
+            self.notes = [f"note of {student}"]
+            (self.scratch / "ag" / student / "a1").mkdir(parents=True)
+            return NbgraderResult(0, "")
+
+    todo = ["s1", "s2", "s3", "s4", "s5"]
+
+    def prepare(student, folder):
+        events.append(f"intake {student}")
+        if student == "s2":
+            raise ValueError("not a notebook")
+        folder.mkdir(parents=True)
+        return [f"intake note of {student}"]
+
+    def apply(student, db, graded):
+        events.append(f"apply {student}")
+
+    def next_student():
+        return todo.pop(0) if todo else None
+
+    graded = list(autograde.grade_pipelined(Slot(), next_student, prepare, apply))
+    by_name = {g.student: g for g in graded}
+    assert sorted(by_name) == ["s1", "s2", "s3", "s4", "s5"], "every student once"
+    assert [by_name[s].run.ok for s in ("s1", "s4", "s5")] == [True] * 3
+    assert "ValueError: not a notebook" in by_name["s2"].run.log  # its intake failed
+    assert "BrokenPipeError" in by_name["s3"].run.log  # the worker could not take it
+    assert by_name["s4"].notes == ["intake note of s4", "note of s4"]
+    # the pipeline: the next hand-in is taken in while the worker grades the one before,
+    # and a result is applied only once the next student is with the worker
+    at = events.index
+    assert at("send s1") < at("intake s2") < at("receive s1"), events
+    assert at("send s4") < at("intake s5") < at("receive s4"), events
+    assert at("receive s4") < at("send s5") < at("apply s4"), events
+    assert not list((tmp_path / "scratch").rglob("a1")), "every scratch folder emptied"

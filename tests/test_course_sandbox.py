@@ -19,14 +19,34 @@ import pytest
 from robotsense.course import sandbox
 from robotsense.course.sandbox import (
     BASE_UID,
+    UID_SPAN,
     Limits,
     bwrap_command,
     choose_mode,
     kernel_env,
+    kernel_uid,
     python_binds,
 )
 
 FIELDS = [f.name for f in dataclasses.fields(Limits)]
+
+
+# ---------------------------------------------------------------------------- user ids
+def test_a_slots_consecutive_kernels_alternate_between_two_user_ids_of_its_own():
+    # the next student's kernel starts while the current one runs: never as the same user
+    for slot in (0, 1, 63, 64, UID_SPAN - 1):
+        uids = [kernel_uid(slot, n) for n in range(4)]
+        assert uids[0] != uids[1] and uids[0] == uids[2] and uids[1] == uids[3]
+        assert uids[0] == BASE_UID + slot  # the first kernel: the slot's documented uid
+    every = {kernel_uid(slot, n) for slot in range(UID_SPAN) for n in (0, 1)}
+    assert len(every) == 2 * UID_SPAN  # no two slots share a user id
+    assert min(every) == BASE_UID and max(every) < 65534  # 65534: nobody
+
+
+@pytest.mark.parametrize("bad", [-1, UID_SPAN, UID_SPAN + 5])
+def test_kernel_uid_refuses_a_slot_outside_its_span_naming_it(bad):
+    with pytest.raises(ValueError, match=r"slot must be in \[0, 256\)"):
+        kernel_uid(bad, 0)
 
 
 # ---------------------------------------------------------------------------- Limits

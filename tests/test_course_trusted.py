@@ -197,6 +197,32 @@ def test_data_computed_with_the_library_is_not_delegation():
     assert _refused(cells, "fit") is None
 
 
+# ----------------------------------------------------------------------------- the lane
+def test_the_lane_answers_each_request_in_its_next_prompt_and_ends_on_an_empty_one(monkeypatch):
+    ns: dict = {}
+    exec("def double(x):\n    return 2 * x", ns)  # noqa: S102 - the test's own student code
+    monkeypatch.setattr(driver, "_user_ns", lambda: ns)
+    requests = [
+        wire.dumps({"op": "call", "name": "double", "args": [wire.Encoder().encode(n)],
+                    "kwargs": [], "trapped": []})
+        for n in (3, 5)
+    ] + [""]  # fmt: skip
+    prompts: list[str] = []
+
+    def raw_input(prompt: str) -> str:
+        prompts.append(prompt)
+        return requests[len(prompts) - 1]
+
+    monkeypatch.setattr(driver, "_kernel", lambda: SimpleNamespace(raw_input=raw_input))
+    driver.lane("f00d")
+    assert len(prompts) == 3, "one prompt to start, one per answered request"
+    prefix = driver.LANE + "f00d "
+    assert all(p.startswith(prefix) for p in prompts), prompts
+    assert prompts[0] == prefix  # nothing answered yet
+    answers = [wire.loads(p[len(prefix) :]) for p in prompts[1:]]
+    assert [wire.Decoder().decode(a["value"]) for a in answers] == [6, 10], answers
+
+
 # ----------------------------------------------------------------------------- the process
 class _Kernel:
     """The driver in this process, over a namespace of student functions."""

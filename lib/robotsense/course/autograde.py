@@ -28,6 +28,7 @@ second run grades everybody again from scratch and gives the same gradebook.
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import os
 import queue
@@ -44,7 +45,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .intake import intake
-from .layout import Course, NbgraderResult, nbgrader_env
+from .layout import Course, NbgraderResult, start_captured
 
 MARK = "@@course-autograde-result "
 #: Environment variable naming a file to which each slot appends, per student, one JSON line
@@ -267,6 +268,7 @@ class _Slot:
         self.notes: list[str] = []  # the worker's notes on the last student graded
         self.timings: dict[str, float] = {}  # phase -> seconds, for the timing log
         self._last_end: float | None = None  # when the last result came back
+        self._began = 0.0  # when the last student was sent
         self.scratch.mkdir(parents=True)
         self.kernels.mkdir()
         self._new_gradebook(self.scratch / "gradebook.db")
@@ -331,16 +333,10 @@ class _Slot:
             self.timings["worker start"] = time.perf_counter() - began
 
     def _start(self) -> None:
-        self.proc = subprocess.Popen(
+        self.proc = start_captured(
             [sys.executable, "-c", WORKER_BOOT, str(self.settings_file())],
-            cwd=self.scratch,
-            env=nbgrader_env(),
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            errors="replace",
-            start_new_session=True,
+            self.scratch,
+            subprocess.PIPE,
         )
         self.lines = queue.Queue()
         threading.Thread(target=_pump, args=(self.proc.stdout, self.lines), daemon=True).start()
@@ -376,15 +372,31 @@ class _Slot:
 
     def grade(self, student: str) -> NbgraderResult:
         """Send ``student`` to the worker; its result, or a timeout / death result."""
-        began = time.perf_counter()
+        self.send(student)
+        return self.receive(student)
+
+    def send(self, student: str) -> None:
+        """Hand ``student`` (the hand-in is in the scratch folder) to the worker, starting
+        it if needed; :meth:`receive` waits for the result."""
+        self._began = time.perf_counter()
         self.timings = {}
         if self._last_end is not None:  # copying the last student back, this one's intake
-            self.timings["parent: between students"] = began - self._last_end
+            self.timings["parent: between students"] = self._began - self._last_end
+        self.notes = []
+        if self.proc is None or self.proc.poll() is not None:
+            self.start()
+        proc = self.proc
+        assert proc is not None and proc.stdin is not None  # started, with stdin=PIPE
+        proc.stdin.write(student + "\n")
+        proc.stdin.flush()
+
+    def receive(self, student: str) -> NbgraderResult:
+        """The result of the student last sent, or a timeout / death result."""
         try:
-            return self._grade(student)
+            return self._receive(student)
         finally:
             self._last_end = time.perf_counter()
-            self.timings["worker round trip"] = self._last_end - began
+            self.timings["worker round trip"] = self._last_end - self._began
             self._log_timings(student)
 
     def _log_timings(self, student: str) -> None:
@@ -394,14 +406,9 @@ class _Slot:
                 row = {"student": student, "slot": self.index, "at": time.time()}
                 log.write(json.dumps({**row, **self.timings}) + "\n")
 
-    def _grade(self, student: str) -> NbgraderResult:
-        self.notes = []
-        if self.proc is None or self.proc.poll() is not None:
-            self.start()
+    def _receive(self, student: str) -> NbgraderResult:
         proc = self.proc
-        assert proc is not None and proc.stdin is not None  # started, with stdin=PIPE
-        proc.stdin.write(student + "\n")
-        proc.stdin.flush()
+        assert proc is not None  # started by send
         noise: list[str] = []
         timeout = self.opts.timeout
         deadline = None if timeout is None else time.monotonic() + timeout
@@ -434,6 +441,31 @@ class _Slot:
 
 
 SCRATCH_PREFIX = "course-grade-"
+#: Slot numbers of local ``course grade --jobs N`` slots: 0 to 63 (the cluster's follow).
+LOCAL_SLOTS = 64
+
+
+def claim_slot(first: int, count: int, what: str) -> tuple[int, int]:
+    """A slot number in ``[first, first + count)`` that no other grading process of this
+    machine holds, and the file descriptor of its lock (held until it is closed or the
+    process ends).
+
+    The slot number gives the kernels their user ids (:func:`.sandbox.kernel_uid`), so two
+    ``course grade`` runs at once (two classes, or the tests on two cores) never put two
+    students' kernels under one user, whose limit on processes they would share.
+    """
+    import fcntl
+
+    folder = Path(tempfile.gettempdir())
+    for number in range(first, first + count):
+        fd = os.open(folder / f"course-slot-{number}.lock", os.O_CREAT | os.O_RDWR, 0o600)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            continue
+        return number, fd
+    raise WorkerError(f"all {count} {what} slot numbers of this machine are in use")
 
 
 def _remove_stale_scratch(prefix: str = SCRATCH_PREFIX) -> None:
@@ -498,28 +530,140 @@ def grade_in_slot(
     any step but a worker that cannot start (:class:`WorkerError`, raised) marks only this
     student, with the reason.
     """
-    course, assignment = slot.course, slot.assignment
-    sub = slot.scratch / course.coursedir.submitted_directory / student
-    out = slot.scratch / course.coursedir.autograded_directory / student
-    for folder in (sub, out):
-        shutil.rmtree(folder, ignore_errors=True)
-    notes: list[str] = []
+    taken = _take_in(slot, student, prepare)
+    if taken.failed is not None:
+        return taken.failed
     try:
-        notes = list(prepare(sub / assignment))
         run = slot.grade(student)
-        notes += slot.notes
-        if run.ok:
-            graded = out / assignment
-            _chmod_tree(graded)
-            apply(slot.scratch / "gradebook.db", graded)
     except WorkerError:
+        _clear(slot, student)
         raise
     except Exception as exc:  # noqa: BLE001 - reported for this student only
-        run = NbgraderResult(1, f"[course | ERROR] {type(exc).__name__}: {exc}\n")
+        run = _failure(exc)
+    return _take_back(slot, taken, run, slot.notes, apply)
+
+
+@dataclass
+class _Taken:
+    """A student whose hand-in is in the slot's scratch folder (or whose intake failed)."""
+
+    student: str
+    notes: list[str]
+    failed: Graded | None = None
+
+
+def _folders(slot: _Slot, student: str) -> tuple[Path, Path]:
+    """The student's scratch ``submitted/`` and ``autograded/`` folders in the slot."""
+    dirs = slot.course.coursedir
+    return (
+        slot.scratch / dirs.submitted_directory / student,
+        slot.scratch / dirs.autograded_directory / student,
+    )
+
+
+def _clear(slot: _Slot, student: str) -> None:
+    for folder in _folders(slot, student):
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _failure(exc: Exception) -> NbgraderResult:
+    return NbgraderResult(1, f"[course | ERROR] {type(exc).__name__}: {exc}\n")
+
+
+def _take_in(slot: _Slot, student: str, prepare: Callable[[Path], list[str]]) -> _Taken:
+    """Empty the student's scratch folders and write the clean hand-in (``prepare``)."""
+    _clear(slot, student)
+    try:
+        return _Taken(student, list(prepare(_folders(slot, student)[0] / slot.assignment)))
+    except Exception as exc:  # noqa: BLE001 - reported for this student only
+        _clear(slot, student)
+        return _Taken(student, [], Graded(student, _failure(exc), []))
+
+
+def _take_back(
+    slot: _Slot,
+    taken: _Taken,
+    run: NbgraderResult,
+    worker_notes: list[str],
+    apply: Callable[[Path, Path], None],
+) -> Graded:
+    """Apply a graded student's result (``apply``, when nbgrader graded it) and empty its
+    scratch folders."""
+    try:
+        if run.ok:
+            graded = _folders(slot, taken.student)[1] / slot.assignment
+            _chmod_tree(graded)
+            apply(slot.scratch / "gradebook.db", graded)
+    except Exception as exc:  # noqa: BLE001 - reported for this student only
+        run = _failure(exc)
     finally:
-        for folder in (sub, out):
-            shutil.rmtree(folder, ignore_errors=True)
-    return Graded(student, run, notes)
+        _clear(slot, taken.student)
+    return Graded(taken.student, run, taken.notes + list(worker_notes))
+
+
+def grade_pipelined(
+    slot: _Slot,
+    next_student: Callable[[], str | None],
+    prepare: Callable[[str, Path], list[str]],
+    apply: Callable[[str, Path, Path], None],
+) -> Iterator[Graded]:
+    """Grade in ``slot`` each student ``next_student()`` gives (until it gives None), as
+    :func:`grade_in_slot` does one by one, but without the worker waiting for the parent:
+    while the worker grades a student, the next one's hand-in is taken in, and the last
+    one's result is applied after the worker has the next. Yields each student as done.
+    """
+    in_flight: _Taken | None = None  # the student the worker grades now
+    following: _Taken | None = None  # taken in, not yet sent
+    exhausted = False
+
+    def take_next() -> _Taken | None:
+        nonlocal exhausted
+        student = None if exhausted else next_student()
+        exhausted = student is None
+        return (
+            None
+            if student is None
+            else _take_in(slot, student, functools.partial(prepare, student))
+        )
+
+    following = take_next()
+    while in_flight is not None or following is not None:
+        if in_flight is None:
+            assert following is not None
+            if following.failed is not None:
+                yield following.failed
+                following = take_next()
+                continue
+            in_flight, following = _send(slot, following), None
+            if in_flight.failed is not None:
+                yield in_flight.failed
+                in_flight = None
+            following = take_next()  # while the worker grades in_flight
+            continue
+        run = slot.receive(in_flight.student)
+        done, notes, in_flight = in_flight, list(slot.notes), None
+        if following is not None and following.failed is None:
+            in_flight, following = _send(slot, following), None
+            if in_flight.failed is not None:
+                yield in_flight.failed
+                in_flight = None
+        yield _take_back(slot, done, run, notes, functools.partial(apply, done.student))
+        if following is None:
+            following = take_next()
+
+
+def _send(slot: _Slot, taken: _Taken) -> _Taken:
+    """Hand a taken-in student to the slot's worker; marked failed if that raised (but a
+    worker that cannot start, :class:`WorkerError`, which is raised)."""
+    try:
+        slot.send(taken.student)
+        return taken
+    except WorkerError:
+        _clear(slot, taken.student)
+        raise
+    except Exception as exc:  # noqa: BLE001 - reported for this student only
+        _clear(slot, taken.student)
+        return _Taken(taken.student, [], Graded(taken.student, _failure(exc), taken.notes))
 
 
 def apply_graded(course: Course, assignment: str, student: str, db: Path, graded: Path) -> None:
@@ -562,31 +706,37 @@ def autograde_each(
     for s in students:
         todo.put(s)
     done: queue.Queue = queue.Queue()
-    slots = [_Slot(course, assignment, k, base, opts) for k in range(min(opts.jobs, len(students)))]
+    slots: list[_Slot] = []
+    locks: list[int] = []
     stop = threading.Event()
     try:
+        for _ in range(min(opts.jobs, len(students))):
+            number, fd = claim_slot(0, LOCAL_SLOTS, "local")
+            locks.append(fd)
+            slots.append(_Slot(course, assignment, number, base, opts))
         with course.gradebook() as real:
             for slot in slots:
                 with Gradebook("sqlite:///" + str(slot.scratch / "gradebook.db")) as gb:
                     clone_assignment(real, gb, assignment)
 
+        def next_student() -> str | None:
+            try:
+                return None if stop.is_set() else todo.get_nowait()
+            except queue.Empty:
+                return None
+
+        def prepare(student: str, dest: Path) -> list[str]:
+            handed = course.step_path("submitted", student, assignment)
+            return list(intake(handed, release, dest).notes)
+
+        def apply(student: str, db: Path, graded: Path) -> None:
+            with lock:
+                apply_graded(course, assignment, student, db, graded)
+
         def run(slot: _Slot) -> None:
             try:
-                while not stop.is_set():
-                    try:
-                        student = todo.get_nowait()
-                    except queue.Empty:
-                        return
-                    handed = course.step_path("submitted", student, assignment)
-
-                    def prepare(dest: Path, handed: Path = handed) -> list[str]:
-                        return list(intake(handed, release, dest).notes)
-
-                    def apply(db: Path, graded: Path, student: str = student) -> None:
-                        with lock:
-                            apply_graded(course, assignment, student, db, graded)
-
-                    done.put(grade_in_slot(slot, student, prepare, apply))
+                for graded in grade_pipelined(slot, next_student, prepare, apply):
+                    done.put(graded)
             except BaseException as exc:  # noqa: BLE001 - passed on to the parent thread
                 done.put(exc)
             finally:
@@ -609,6 +759,8 @@ def autograde_each(
         stop.set()
         for slot in slots:
             slot.stop()
+        for fd in locks:
+            os.close(fd)
         shutil.rmtree(base, ignore_errors=True)
 
 

@@ -82,8 +82,9 @@ CONNECT_TIMEOUT = 30.0
 POLL_SECONDS = 2.0
 #: Seconds the parent waits for an accepted worker when none is left.
 NO_WORKER_LIMIT = 300.0
-#: Slot numbers of cluster tasks (their kernel's user id is ``BASE_UID + slot``): above the
-#: local ``course grade --jobs N`` slots, one lock file each in the temporary folder.
+#: Slot numbers of cluster tasks (their kernels' user ids: :func:`.sandbox.kernel_uid`): above
+#: the local ``course grade --jobs N`` slots (:data:`.autograde.LOCAL_SLOTS`), one lock file
+#: each in the temporary folder (:func:`.autograde.claim_slot`).
 SLOT_FIRST, SLOT_COUNT = 64, 192
 #: Scratch courses of a run that got no task for this many seconds are removed.
 STALE_SECONDS = 3600.0
@@ -192,20 +193,9 @@ class Setup:
 
 def _claim_slot() -> tuple[int, int]:
     """A slot number no other grading task of this machine holds, and its lock's file."""
-    import fcntl
+    from .autograde import claim_slot
 
-    from .autograde import WorkerError
-
-    folder = Path(tempfile.gettempdir())
-    for number in range(SLOT_FIRST, SLOT_FIRST + SLOT_COUNT):
-        fd = os.open(folder / f"course-cluster-slot-{number}.lock", os.O_CREAT | os.O_RDWR, 0o600)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            os.close(fd)
-            continue
-        return number, fd
-    raise WorkerError(f"all {SLOT_COUNT} cluster slot numbers of this machine are in use")
+    return claim_slot(SLOT_FIRST, SLOT_COUNT, "cluster")
 
 
 RUN_PREFIX = "course-cluster-run-"

@@ -1,9 +1,9 @@
 """The kernel's side of a test cell run by the trusted grader (:mod:`.trusted`).
 
-``course grade`` imports this module in the student's kernel before any student code. The
-worker then asks it, one request at a time, as the user expression
-``__import__('importlib').import_module('robotsense.course.driver').answer(REQUEST)`` of an
-otherwise empty ``execute_request``, and reads its answer (a JSON string) from the reply:
+``course grade`` imports this module in the student's kernel before any student code. For
+the calls of a test cell the worker runs :func:`lane` in one ``execute_request``; the lane
+reads each request (a JSON string) from the kernel's stdin channel and sends
+``answer(REQUEST)`` (a JSON string) back in its next prompt. The requests are:
 
 ``lookup``
     what each of some names of the notebook is: missing, a function (a proxy is made of
@@ -28,6 +28,7 @@ decides whether a test passes.
 from __future__ import annotations
 
 import contextlib
+import functools
 import importlib
 import inspect
 import io
@@ -42,6 +43,8 @@ from . import wire
 
 #: Prefix of the prompt of a call-back (the worker recognises it).
 CALLBACK = "@@course-callback "
+#: Prefix of the prompts of :func:`lane`: the answer to the last request (empty at first).
+LANE = "@@course-lane "
 #: At most this much printed text of one call is sent back.
 MAX_PRINTED = 64 * 1024
 
@@ -166,6 +169,7 @@ def _exception_from(record: Any) -> BaseException:
 
 
 # ----------------------------------------------------------------------------- traps
+@functools.cache
 def _trap_code(name: str) -> types.FunctionType:
     """A function raising DelegationTrap(name) whose code needs no globals of its own (it
     takes the place of a library function's code and runs with that function's globals)."""
@@ -306,6 +310,27 @@ def _signature(name: Any) -> dict:
                 entry["unsendable"] = repr(p.default)[:200]
         params.append(entry)
     return {"ok": params}
+
+
+def lane(tag: str) -> None:
+    """Answer the worker's requests over the kernel's stdin channel until it sends "".
+
+    One ``execute_request`` runs this for the calls of a test cell, instead of one
+    ``execute_request`` per call: each ``input()`` prompt is :data:`LANE`, the lane's
+    ``tag`` (new for each lane, chosen by the worker), a space and the answer to the last
+    request (nothing at first); its reply is the next request. The worker takes as answers
+    only the prompts of this execution with this prefix: a prompt a student's function
+    asks with ``input()`` gets "" as before. An interrupt at the time limit ends the call
+    (``answer`` catches it) and the worker decides what it means.
+    """
+    kernel = _kernel()
+    prefix = f"{LANE}{tag} "
+    reply = ""
+    while True:
+        request = kernel.raw_input(prefix + reply)
+        if not request:
+            return
+        reply = answer(request)
 
 
 def answer(text: str) -> str:

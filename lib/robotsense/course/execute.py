@@ -53,6 +53,7 @@ import contextlib
 import json
 import os
 import re
+import secrets
 import shutil
 import sys
 import tempfile
@@ -70,7 +71,7 @@ from nbgrader.preprocessors import Execute
 from traitlets import Bool, Dict, Integer, Unicode
 
 from .lint import is_test_cell
-from .sandbox import BASE_UID, Limits, choose_mode, python_binds
+from .sandbox import Limits, choose_mode, kernel_uid, python_binds
 
 if TYPE_CHECKING:
     from .trusted import TrustedProcess
@@ -84,8 +85,8 @@ NOTES: list[str] = []
 TIMINGS: dict[str, float] = {}
 #: The worker's trusted test process (:class:`.trusted.TrustedProcess`), reused per notebook.
 _TRUSTED: TrustedProcess | None = None
-#: The user expression that asks the kernel's driver (:mod:`.driver`).
-_ASK = "__import__('importlib').import_module('robotsense.course.driver').answer({!r})"
+#: The code of the execution that answers a test cell's requests (:func:`.driver.lane`).
+_LANE = "__import__('importlib').import_module('robotsense.course.driver').lane({!r})"
 #: Seconds a kernel gets to answer after it was interrupted at the time limit.
 _GRACE = 20.0
 #: Why a kernel was stopped at the time limit (it did not answer after the interrupt).
@@ -200,6 +201,19 @@ def _error(ename: str, evalue: str) -> NotebookNode:
     )
 
 
+def _expression(reply: dict, name: str) -> Any:
+    """The value of the user expression ``name`` in an execute reply (a Python literal), or
+    None when the reply has none."""
+    content = reply.get("content", {})
+    value = content.get("user_expressions", {}).get(name) if content.get("status") == "ok" else None
+    if not isinstance(value, dict) or value.get("status") != "ok":
+        return None
+    try:
+        return ast.literal_eval(str(value.get("data", {}).get("text/plain", "")))
+    except (ValueError, SyntaxError, MemoryError, RecursionError):
+        return None
+
+
 def _cell_name(cell: NotebookNode, index: int) -> str:
     grade_id = cell.metadata.get("nbgrader", {}).get("grade_id")
     return f"cell {index + 1} ({grade_id})" if grade_id else f"cell {index + 1}"
@@ -208,6 +222,8 @@ def _cell_name(cell: NotebookNode, index: int) -> str:
 #: The kernel started for the next notebook (:meth:`GuardedExecute._start_spare`):
 #: (key, kernel manager, its folder), or None.
 _SPARE: tuple | None = None
+#: Kernels this process started so far: a slot's kernels alternate between two user ids.
+_STARTED = [0]
 _MODES: dict[str, str] = {}
 
 
@@ -262,6 +278,12 @@ atexit.register(_discard_spare)
 class SandboxedKernelManager(AsyncKernelManager):
     """A kernel manager whose kernel is started by :mod:`.kernel` (set up by GuardedExecute)."""
 
+    async def _async_wait(self, pollinterval: float = 0.1) -> None:
+        # jupyter_client's wait for a killed kernel to exit looks every 0.1 s, and a killed
+        # kernel is gone within milliseconds: 0.1 s lost per notebook, a tenth of a cheap
+        # notebook's grading. Its callers bound the wait with their own timeout.
+        await super()._async_wait(pollinterval=min(pollinterval, 0.005))
+
 
 class GuardedExecute(Execute):
     """nbgrader's Execute with a sandboxed kernel, per-cell limits and a tampering probe."""
@@ -270,7 +292,7 @@ class GuardedExecute(Execute):
     scratch = Unicode("", help="folder for the kernels' own folders (default: a temp dir)").tag(
         config=True
     )
-    slot = Integer(0, help="job slot: the kernel's user id is BASE_UID + slot as root").tag(
+    slot = Integer(0, help="job slot: the kernels' user ids as root (sandbox.kernel_uid)").tag(
         config=True
     )
     limits = Dict({}, help="keyword arguments of sandbox.Limits").tag(config=True)
@@ -289,8 +311,8 @@ class GuardedExecute(Execute):
     ).tag(config=True)
     spare = Bool(
         False,
-        help="after each notebook, start the next notebook's kernel (the grading worker: "
-        "one notebook after another in one process)",
+        help="while each notebook runs, start the next notebook's kernel (the grading "
+        "worker: one notebook after another in one process)",
     ).tag(config=True)
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
@@ -349,7 +371,7 @@ class GuardedExecute(Execute):
         settings = {
             "kernel_dir": str(kernel_dir),
             "limits": self._limits.as_dict(),
-            "uid": BASE_UID + self.slot,
+            "uid": kernel_uid(self.slot, _STARTED[0]),
             "python": sys.executable,
             "path": os.pathsep.join([str(Path(sys.executable).parent), "/usr/bin", "/bin"]),
             "mode": mode,
@@ -357,6 +379,7 @@ class GuardedExecute(Execute):
             "library": self._library,
             "preload": list(preload),
         }
+        _STARTED[0] += 1
         settings_file = base / f"{kernel_dir.name}.json"
         settings_file.write_text(json.dumps(settings))
         km = self.kernel_manager_class(
@@ -379,9 +402,10 @@ class GuardedExecute(Execute):
         return km, kernel_dir
 
     def _start_spare(self) -> None:
-        """Start the kernel of the next notebook now (``spare``): it boots while nbgrader
-        finishes this notebook and begins the next. A new process in a new folder, in which
-        no code but the imports of ``preload`` runs before its notebook's cells."""
+        """Start the kernel of the next notebook now (``spare``), as soon as this notebook's
+        kernel is ready: it boots while this notebook runs and nbgrader begins the next. A
+        new process in a new folder, as the slot's other user (:func:`.sandbox.kernel_uid`),
+        in which no code but the imports of ``preload`` runs before its notebook's cells."""
         global _SPARE
         _discard_spare()
         try:
@@ -407,15 +431,23 @@ class GuardedExecute(Execute):
 
     def start_new_kernel_client(self):  # noqa: D102 - nbclient's, timed
         with _timed("kernel: until ready"):
-            if self._adopted:
-                self._adopted = False
-                try:
-                    return run_sync(self.async_start_new_kernel_client)()
-                except Exception:  # noqa: BLE001 - the spare did not come up: a new kernel
-                    self._remove_kernel_dir()
-                    self.km, self._kernel_dir = self._new_kernel_manager(self._preload)
-                    run_sync(self.async_start_new_kernel)()
-            return run_sync(self.async_start_new_kernel_client)()
+            kc = self._ready_client()
+        if self.spare:  # the next notebook's kernel boots while this notebook runs
+            self._start_spare()
+        return kc
+
+    def _ready_client(self):
+        if self._adopted:
+            self._adopted = False
+            try:
+                return run_sync(self.async_start_new_kernel_client)()
+            except Exception:  # noqa: BLE001 - the spare did not come up: a new kernel
+                with contextlib.suppress(Exception):
+                    run_sync(self.km.shutdown_kernel)(now=True)
+                self._remove_kernel_dir()
+                self.km, self._kernel_dir = self._new_kernel_manager(self._preload)
+                run_sync(self.async_start_new_kernel)()
+        return run_sync(self.async_start_new_kernel_client)()
 
     def _cleanup_kernel(self) -> None:  # noqa: D102 - nbclient's, timed
         with _timed("kernel: shutdown"):
@@ -435,6 +467,9 @@ class GuardedExecute(Execute):
         self._student_sources: list[str] = []
         self._sent_sources = 0
         self._restarted = 0
+        self._lane: str | None = None  # the msg_id of the open lane's execution
+        self._lane_digest: int | None = None  # the tripwire's digest its reply carried
+        self._lane_prefix = ""  # what the lane's prompts start with (a new tag per lane)
         with _timed("lint"):
             self._refused, self._unread = self._lint(nb) if self.lint else (None, False)
         if self.trusted:
@@ -452,7 +487,7 @@ class GuardedExecute(Execute):
             return nb, resources
         finally:
             self._remove_kernel_dir()
-            if self.spare:
+            if self.spare and _SPARE is None:  # none started while this notebook ran
                 self._start_spare()
             if self._tampered is not None and self.trusted:
                 NOTES.append(
@@ -500,6 +535,7 @@ class GuardedExecute(Execute):
         if self._restarted >= self.restarts:
             return f"it was restarted {self._restarted} time(s) already"
         self._restarted += 1
+        self._lane, self._lane_digest = None, None
         if skip_last and self._student_sources:
             self._student_sources.pop()
         with contextlib.suppress(Exception):
@@ -567,6 +603,8 @@ class GuardedExecute(Execute):
             deadline,
             f"this cell ran longer than {limit} s and was stopped",
         )
+        closed = self._close_lane()
+        gone = gone if gone is not None or closed is None else closed
         cell.outputs = [from_dict(o) for o in outputs]
         cell.execution_count = None
         for o in cell.outputs:
@@ -588,31 +626,44 @@ class GuardedExecute(Execute):
             self._dead = f"the kernel died earlier, in {_cell_name(cell, index)} ({gone})"
 
     def _ask_kernel(self, request: str, deadline: float, on_callback) -> dict:
-        """One request to the kernel's driver; see :meth:`.trusted.TrustedProcess.run_test`."""
+        """One request to the kernel's driver; see :meth:`.trusted.TrustedProcess.run_test`.
+
+        The requests of a test cell go through one lane (:func:`.driver.lane`), opened at
+        the first and closed when the cell ends (:meth:`_close_lane`)."""
         TIMINGS["kernel requests (count)"] = TIMINGS.get("kernel requests (count)", 0.0) + 1
         try:
             with _timed("kernel requests"):
-                result = run_sync(self._async_ask)(_ASK.format(request), deadline, on_callback)
+                result = run_sync(self._async_ask)(request, deadline, on_callback)
         except DeadKernelError:
+            self._lane = None
             return {"dead": self._death_reason()}
         if result.get("stuck"):
+            self._lane = None
             with contextlib.suppress(Exception):
                 run_sync(self.km.shutdown_kernel)(now=True, restart=True)
         return result
 
-    async def _async_ask(self, expression: str, deadline: float, on_callback) -> dict:
+    async def _async_ask(self, request: str, deadline: float, on_callback) -> dict:
         import zmq
         import zmq.asyncio
 
-        from .driver import CALLBACK
+        from .driver import CALLBACK, LANE
 
-        msg_id = self.kc.execute(
-            "",
-            silent=True,
-            store_history=False,
-            user_expressions={"r": expression},
-            allow_stdin=True,
-        )
+        pending: str | None = None  # sent at the first prompt of a lane opened now
+        if self._lane is None:
+            self._lane_prefix = f"{LANE}{secrets.token_hex(8)} "
+            # the tripwire's digest comes back with the lane's reply (see _probe_after)
+            self._lane = self.kc.execute(
+                _LANE.format(self._lane_prefix[len(LANE) : -1]),
+                silent=True,
+                store_history=False,
+                allow_stdin=True,
+                user_expressions={"digest": _DIGEST},
+            )
+            pending = request
+        else:
+            self.kc.input(request)
+        msg_id = self._lane
         shell, stdin = self.kc.shell_channel, self.kc.stdin_channel
         poller = zmq.asyncio.Poller()
         poller.register(shell.socket, zmq.POLLIN)
@@ -640,31 +691,72 @@ class GuardedExecute(Execute):
                     and msg.get("msg_type") == "input_request"
                 ):
                     prompt = str(msg.get("content", {}).get("prompt", ""))
-                    value = ""
-                    if interrupted is None and prompt.startswith(CALLBACK):
-                        value = on_callback(prompt[len(CALLBACK) :])
-                    self.kc.input(value)
+                    if prompt.startswith(self._lane_prefix) and pending is not None:
+                        self.kc.input(pending)  # the lane is open: its first request
+                        pending = None
+                    elif prompt.startswith(self._lane_prefix):
+                        answer = prompt[len(self._lane_prefix) :]
+                        return {"timeout": True} if interrupted else {"answer": answer}
+                    else:
+                        value = ""
+                        if interrupted is None and prompt.startswith(CALLBACK):
+                            value = on_callback(prompt[len(CALLBACK) :])
+                        self.kc.input(value)
             if shell.socket in events:
                 msg = await shell.get_msg(timeout=0)
                 if msg.get("parent_header", {}).get("msg_id") == msg_id:
-                    break
+                    break  # the lane ended before it answered
+        self._lane = None
         if interrupted is not None:
             return {"timeout": True}
         content = msg.get("content", {})
-        reply: Any = (
-            content.get("user_expressions", {}).get("r") if content.get("status") == "ok" else None
-        )
-        if not isinstance(reply, dict) or reply.get("status") != "ok":
-            why = content.get("ename") or (reply or {}).get("ename") or "no value"
-            return {"error": str(why)[:200]}
-        text = reply.get("data", {}).get("text/plain", "")
+        why = content.get("ename") or "no answer"
+        return {"error": str(why)[:200]}
+
+    def _close_lane(self) -> str | None:
+        """End the test cell's lane (if one is open): None, or why the kernel is stuck (it
+        did not finish the lane's execution in :data:`_GRACE` seconds)."""
+        msg_id, self._lane = self._lane, None
+        if msg_id is None:
+            return None
         try:
-            answer = ast.literal_eval(text)
-        except (ValueError, SyntaxError, MemoryError, RecursionError):
-            return {"error": "an answer that is not a string"}
-        if not isinstance(answer, str):
-            return {"error": "an answer that is not a string"}
-        return {"answer": answer}
+            self.kc.input("")
+            with _timed("kernel requests"):
+                reply = run_sync(self._lane_end)(msg_id, time.monotonic() + _GRACE)
+        except DeadKernelError:
+            return None  # the next cell finds the kernel dead
+        if reply is not None:
+            self._lane_digest = _expression(reply, "digest")
+            return None
+        with contextlib.suppress(Exception):
+            run_sync(self.km.shutdown_kernel)(now=True, restart=True)
+        return _STUCK
+
+    async def _lane_end(self, msg_id: str, deadline: float) -> dict | None:
+        """The reply of the lane's execution (None if none came by ``deadline``); a prompt
+        asked meanwhile gets ""."""
+        import zmq
+        import zmq.asyncio
+
+        shell, stdin = self.kc.shell_channel, self.kc.stdin_channel
+        poller = zmq.asyncio.Poller()
+        poller.register(shell.socket, zmq.POLLIN)
+        poller.register(stdin.socket, zmq.POLLIN)
+        while (left := deadline - time.monotonic()) > 0:
+            events = dict(await poller.poll(timeout=int(1000 * min(left, 1.0))))
+            if not events:
+                if not await ensure_async(self.km.is_alive()):
+                    raise DeadKernelError("Kernel died")
+                continue
+            if stdin.socket in events:
+                msg = await stdin.get_msg(timeout=0)
+                if msg.get("parent_header", {}).get("msg_id") == msg_id:
+                    self.kc.input("")
+            if shell.socket in events:
+                msg = await shell.get_msg(timeout=0)
+                if msg.get("parent_header", {}).get("msg_id") == msg_id:
+                    return msg
+        return None
 
     def _not_run(self, cell: NotebookNode, index: int, why: str) -> None:
         cell.outputs = [_error("NotRun", f"{_cell_name(cell, index)} was not run: {why}")]
@@ -837,9 +929,12 @@ class GuardedExecute(Execute):
     def _probe_after(self, cell: NotebookNode, index: int, test: bool) -> None:
         """The tripwire after a cell: what the student's code replaced (a note, and in the
         untrusted mode a Tampering error in later test cells), or a kernel gone silent."""
+        lane, self._lane_digest = self._lane_digest, None
         try:
             with _timed("probe after cells"):
-                digest = self._probe(_DIGEST)
+                # after a test cell, the digest its lane's reply carried (the same
+                # expression, evaluated when the lane ended); else one more request
+                digest = lane if test and lane is not None else self._probe(_DIGEST)
                 changes = [] if digest == self._digest else self._changes(self._probe())
         except DeadKernelError:
             self._dead = f"the kernel died after {_cell_name(cell, index)}"

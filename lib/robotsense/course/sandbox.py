@@ -25,8 +25,23 @@ import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-#: Unprivileged user id of job slot ``k`` when grading runs as root: ``BASE_UID + k``.
+#: Unprivileged user id of job slot ``k`` when grading runs as root: ``BASE_UID + k``, and
+#: ``BASE_UID + UID_SPAN + k`` for every other kernel of the slot (:func:`kernel_uid`).
 BASE_UID = 61000
+#: Slot numbers stay below this (local slots from 0, cluster slots from 64: .cluster).
+UID_SPAN = 256
+
+
+def kernel_uid(slot: int, number: int) -> int:
+    """The user id of the ``number``-th kernel a job slot starts (when grading as root).
+
+    A slot's kernels alternate between two user ids, so that the next student's kernel can
+    start while the current one runs without sharing its user: the limit on processes
+    counts per user, and a user may signal or trace its own processes.
+    """
+    if not 0 <= slot < UID_SPAN:
+        raise ValueError(f"slot must be in [0, {UID_SPAN}), got {slot}")
+    return BASE_UID + slot + UID_SPAN * (number % 2)
 
 
 @dataclass(frozen=True)

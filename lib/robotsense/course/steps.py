@@ -449,28 +449,6 @@ def format_feedback(course: Course, report: FeedbackReport) -> str:
     return "\n".join(lines)
 
 
-def feedback(
-    course: Course,
-    assignment: str,
-    *,
-    students: Sequence[str] = (),
-    show_hidden_tests: bool = False,
-    echo: bool = False,
-) -> list[Path]:
-    """The pages of :func:`feedback_report`; raises :class:`StepFailed` naming the students
-    without feedback (after every student was tried)."""
-    report = feedback_report(
-        course, assignment, students=students, show_hidden_tests=show_hidden_tests, echo=echo
-    )
-    if report.failed:
-        raise StepFailed(
-            "nbgrader generate_feedback failed: "
-            + "; ".join(f"{s}: {why}" for s, why in report.failed)
-            + (f" ({len(report.files)} feedback file(s) written)" if report.files else "")
-        )
-    return report.files
-
-
 # -------------------------------------------------------------------------- export
 HEADER = ("student_id", "assignment", "score", "max_score")
 

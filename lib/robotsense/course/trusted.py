@@ -741,18 +741,23 @@ class _Helper:
                 return
 
 
+#: The library's module names: the package and its submodules (as :func:`.wire._is_library`).
+_LIBRARY_PREFIX = wire.LIBRARY + "."
+
+
 def _trapped_library() -> list[str]:
     """``module:qualname`` of every library function the trusted side has trapped now."""
     out = []
     for modname, module in list(sys.modules.items()):
+        # wire._is_library's test, written out: this runs for every call of every test
         if (
             module is None
-            or not wire._is_library(modname)
+            or not (modname == wire.LIBRARY or modname.startswith(_LIBRARY_PREFIX))
             or modname.startswith(("robotsense.course", "robotsense.grading"))
         ):
             continue
         for attr, value in list(vars(module).items()):
-            if not isinstance(value, types.FunctionType):
+            if type(value) is not types.FunctionType:  # noqa: E721 - no subclasses exist
                 continue
             trapped = value.__code__.co_filename == "<robotsense.grading trap>" or (
                 value.__module__ == "robotsense.grading" and value.__name__ == "stand_in"

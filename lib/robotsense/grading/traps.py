@@ -8,6 +8,7 @@ raises, and swapped back afterwards.
 from __future__ import annotations
 
 import contextlib
+import functools
 import sys
 import types
 from collections.abc import Callable, Iterator, Sequence
@@ -22,6 +23,7 @@ def _qualified(obj: Any) -> str:
     return f"{module}.{qual}"
 
 
+@functools.cache
 def _make_trap_code() -> types.CodeType:
     """Code of a trap that raises :class:`DelegationTrap` naming the trapped function.
 

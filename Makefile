@@ -36,11 +36,17 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mypy lib/robotsense
 
+# Two pytest-xdist workers, one per core; tests/conftest.py groups the tests that share a
+# fixture and orders them (the book build first). More workers overload the graders' 20 s
+# cell limits on a 2-core machine.
+WORKERS ?= 2
+XDIST   := -n $(WORKERS) --dist loadgroup --no-loadscope-reorder
+
 test: $(STAMP) lint
-	$(VENV)/bin/python -m pytest
+	$(VENV)/bin/python -m pytest $(XDIST) --durations=25
 
 test-fast: $(STAMP)
-	$(VENV)/bin/python -m pytest -m "not slow" $(FAST_TESTS)
+	$(VENV)/bin/python -m pytest $(XDIST) -m "not slow" $(FAST_TESTS)
 
 clean:
 	rm -rf _build .pytest_cache

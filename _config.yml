@@ -105,9 +105,10 @@ sphinx:
   # merge `config` below into the configuration jupyter-book derives from this file
   # (html_context etc. would otherwise be replaced as a whole; lists are still replaced)
   recursive_update: true
-  # _ext/ on sys.path for the book's own extension (listed in `extensions` below)
+  # _ext/ on sys.path for the book's own extensions (listed in `extensions` below)
   local_extensions:
     chapter_notebooks: _ext/
+    sliced_wait: _ext/
   config:
     # The full extension list: jupyter-book's defaults WITHOUT sphinx_thebe (no live-code
     # launch buttons; in this environment it also writes `const THEBE_JS_URL` twice into
@@ -129,6 +130,8 @@ sphinx:
       - sphinx-mathjax-offline
       # each chapter also as a notebook (.ipynb in the download button): _ext/chapter_notebooks.py
       - chapter_notebooks
+      # the chapters' execution waits for each kernel reply in slices of 1 s: _ext/sliced_wait.py
+      - sliced_wait
     # (jupyter-book passes only bibtex_bibfiles through from the top level)
     bibtex_reference_style: author_year
     bibtex_default_style: plain

@@ -24,16 +24,14 @@ environment of every nbgrader run is :func:`robotsense.course.layout.nbgrader_en
 from __future__ import annotations
 
 import ast
-import atexit
-import functools
 import inspect
 import re
 import shutil
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import nbformat
+from shared_cache import once
 
 from robotsense.course import classbuild
 from robotsense.course.classbuild import (  # noqa: F401  (re-exported for the tests)
@@ -60,20 +58,22 @@ def run_nbgrader(args: list[str], course: Path) -> NbgraderResult:
     return result
 
 
-@functools.cache
-def generated_course() -> tuple[Path, dict[str, dict[str, bytes]]]:
-    """One temporary course with every assignment generated, made once per test session.
-
-    ``nbgrader generate_assignment`` takes seconds per assignment (and creating the
-    gradebook more), so the exercises test and the autograding tests share this course:
-    it returns the course folder (never modify it: copy it with :func:`make_course`) and
-    the release files nbgrader wrote, ``{assignment: {name: bytes}}``.
-    """
-    tmp = Path(tempfile.mkdtemp(prefix="robotsense-course-"))
-    atexit.register(shutil.rmtree, tmp, True)
+def _generate(tmp: Path) -> tuple[Path, dict[str, dict[str, bytes]]]:
     course = classbuild.scratch_course(tmp / "course", ROOT)
     released = classbuild.generate(course, assignments(ROOT))
     return course, released
+
+
+def generated_course() -> tuple[Path, dict[str, dict[str, bytes]]]:
+    """One temporary course with every assignment generated, made once per pytest run.
+
+    ``nbgrader generate_assignment`` takes seconds per assignment (and creating the
+    gradebook more), so the exercises test and the autograding tests share this course,
+    in both xdist workers (:func:`shared_cache.once`): it returns the course folder (never
+    modify it: copy it with :func:`make_course`) and the release files nbgrader wrote,
+    ``{assignment: {name: bytes}}``.
+    """
+    return once("generated-course", _generate)
 
 
 def make_course(course: Path) -> Path:

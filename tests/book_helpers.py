@@ -7,13 +7,17 @@ the command of the Makefile's ``book`` target (``jupyter-book build . --warningi
 --nitpick --keep-going``): the first build executes every chapter, the second one must
 take everything from the cache.
 
+The build is made once per pytest run, also when pytest-xdist runs the tests in two
+workers: the first worker that needs it builds it in the run's shared folder and the other
+one reads it back (:func:`shared_cache.once`). Tests must not change the built tree (other
+tests read it at the same time): one that builds again works on a copy (:func:`copy_book`).
+
 Set ``BOOK_SOURCE`` to build another source tree (e.g. a copy with extra pages) and
 ``KEEP_BOOK_BUILD=1`` to keep the temporary folder after the session.
 """
 
 from __future__ import annotations
 
-import atexit
 import html
 import json
 import os
@@ -21,13 +25,13 @@ import re
 import shutil
 import sqlite3
 import subprocess
-import tempfile
 import time
 from dataclasses import dataclass, field
 from html.parser import HTMLParser
 from pathlib import Path
 
 import yaml
+from shared_cache import once
 
 from robotsense.course.layout import bin_dir, nbgrader_env
 
@@ -148,31 +152,33 @@ def cache_records(cache: Path) -> list[tuple]:
     return [tuple(row) for row in rows]
 
 
-_BOOK: Book | None = None
+def _build_book(tmp: Path) -> Book:
+    """Copy the source tree into ``tmp/book`` and build it twice."""
+    src = tmp / "book"
+    shutil.copytree(ROOT, src, ignore=IGNORE)
+    first = run_build(src)
+    before = cache_records(src / "_build" / ".jupyter_cache")
+    second = run_build(src)
+    after = cache_records(src / "_build" / ".jupyter_cache")
+    (tmp / "build_times.json").write_text(
+        json.dumps({"first_s": first.seconds, "cached_rebuild_s": second.seconds})
+    )
+    return Book(src, first, second, before, after)
 
 
 def get_book() -> Book:
-    """Copy the source tree and build it twice; done once per session (cached here).
+    """The source tree copied and built twice; done once per pytest run.
 
-    Cached in this module rather than in a fixture so that both test files, which each
-    import this module, share one build.
+    Made by :func:`shared_cache.once` rather than by a fixture so that every test file that
+    needs it, in either xdist worker, shares one build.
     """
-    global _BOOK
-    if _BOOK is None:
-        tmp = Path(tempfile.mkdtemp(prefix="robotsense-book-"))
-        if not os.environ.get("KEEP_BOOK_BUILD"):  # set it to inspect a failed build
-            atexit.register(shutil.rmtree, tmp, ignore_errors=True)
-        src = tmp / "book"
-        shutil.copytree(ROOT, src, ignore=IGNORE)
-        first = run_build(src)
-        before = cache_records(src / "_build" / ".jupyter_cache")
-        second = run_build(src)
-        after = cache_records(src / "_build" / ".jupyter_cache")
-        _BOOK = Book(src, first, second, before, after)
-        (tmp / "build_times.json").write_text(
-            json.dumps({"first_s": first.seconds, "cached_rebuild_s": second.seconds})
-        )
-    return _BOOK
+    return once("book", _build_book)
+
+
+def copy_book(book: Book, target: Path) -> Path:
+    """A private copy of the built tree (sources, ``_build`` and its jupyter-cache)."""
+    shutil.copytree(book.src, target, symlinks=True)
+    return target
 
 
 # --------------------------------------------------------------------------- the toc

@@ -10,11 +10,10 @@ import time
 from pathlib import Path
 
 import pytest
+from shared_cache import once
 
 #: Seconds the install may take (pip's cache cold: the downloads of jupyterlab, scipy, ...).
 INSTALL_TIMEOUT = 1800
-#: One venv per Python for the whole pytest run: (venv, env, seconds the install took).
-_VENVS: dict[int, tuple[Path, dict[str, str], float]] = {}
 
 
 def find_python(minor: int) -> str | None:
@@ -61,31 +60,32 @@ def clean_env(venv: Path, home: Path) -> dict[str, str]:
     return env
 
 
-def make_student_venv(minor: int, download: Path, tmp_path_factory) -> tuple[Path, dict, float]:
+def make_student_venv(minor: int, download: Path) -> tuple[Path, dict, float]:
     """A venv of python3.<minor> with ``pip install "<wheel>[student]"`` run in ``download``
-    (the unpacked assignment zip), made once per pytest run."""
-    if minor in _VENVS:
-        return _VENVS[minor]
+    (the unpacked assignment zip), made once per pytest run and shared by the xdist workers
+    (:func:`shared_cache.once`): (venv, env, seconds the install took)."""
     python = find_python(minor)
     if python is None:
         skip_or_fail(f"no python3.{minor} on PATH or in pyenv")
-    base = tmp_path_factory.mktemp(f"student3{minor}")
-    venv, home = base / "venv", base / "home"
-    home.mkdir()
-    subprocess.run([python, "-m", "venv", str(venv)], check=True, timeout=300)
-    env = clean_env(venv, home)
-    wheel = next(download.glob("robotsense-*.whl")).name
-    start = time.monotonic()
-    result = subprocess.run(
-        ["pip", "install", "--quiet", "--disable-pip-version-check", f"{wheel}[student]"],
-        cwd=download,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=INSTALL_TIMEOUT,
-        check=False,
-    )
-    seconds = time.monotonic() - start
-    assert result.returncode == 0, f"pip install on 3.{minor} failed:\n{result.stderr[-3000:]}"
-    _VENVS[minor] = (venv, env, seconds)
-    return _VENVS[minor]
+
+    def make(base: Path) -> tuple[Path, dict, float]:
+        venv, home = base / "venv", base / "home"
+        home.mkdir()
+        subprocess.run([python, "-m", "venv", str(venv)], check=True, timeout=300)
+        env = clean_env(venv, home)
+        wheel = next(download.glob("robotsense-*.whl")).name
+        start = time.monotonic()
+        result = subprocess.run(
+            ["pip", "install", "--quiet", "--disable-pip-version-check", f"{wheel}[student]"],
+            cwd=download,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=INSTALL_TIMEOUT,
+            check=False,
+        )
+        seconds = time.monotonic() - start
+        assert result.returncode == 0, f"pip install on 3.{minor} failed:\n{result.stderr[-3000:]}"
+        return venv, env, seconds
+
+    return once(f"student3{minor}", make)

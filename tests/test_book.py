@@ -92,13 +92,18 @@ def test_cached_rebuild_executes_nothing(built: bh.Book, record_property) -> Non
     assert built.cache_after == built.cache_before, "the cached rebuild changed jupyter-cache"
 
 
-def test_rereading_every_page_takes_outputs_from_the_cache(built: bh.Book) -> None:
-    """With ``--all`` Sphinx reads every page again; the outputs must come from the cache."""
-    third = bh.run_build(built.src, ("--all",))
+def test_rereading_every_page_takes_outputs_from_the_cache(built: bh.Book, tmp_path) -> None:
+    """With ``--all`` Sphinx reads every page again; the outputs must come from the cache.
+
+    Rebuilt in a copy of the built tree (its jupyter-cache included): other tests read the
+    shared build's HTML meanwhile.
+    """
+    copy = bh.copy_book(built, tmp_path / "book")
+    third = bh.run_build(copy, ("--all",))
     assert third.returncode == 0, f"the rebuild with --all failed:\n{third.tail()}"
     assert not executed_sources(third.log), f"--all executed {executed_sources(third.log)}"
     for page in chapter_pages():
-        src = bh.source_of(page, built.src).resolve()
+        src = bh.source_of(page, copy).resolve()
         assert re.search(rf"{re.escape(str(src))}: Using cached notebook", third.log), (
             f"{page}: not taken from the cache on a full re-read"
         )

@@ -13,10 +13,10 @@ refuses stderr too), and no file written next to the notebook. The time of each 
 is printed (``pytest -s``); on a loaded 2-core machine the nine took 16 minutes in all,
 37 s to 175 s each (chapter 8 spends most of its time in one scan-matching cell).
 
-One chapter that loads the Killian Court data (:data:`STUDENT_CHAPTER`) also runs with
-``jupyter nbconvert --execute`` in a fresh venv made from the robotsense wheel with its
-``student`` extra (tests/student_helpers.py, the venv test_student_install.py uses), so
-it cannot lean on the repository.
+One chapter that loads the Killian Court data (:data:`STUDENT_CHAPTER`) also runs, with
+nbclient started by that venv's own Python (tests/run_notebook.py), in a fresh venv made
+from the robotsense wheel with its ``student`` extra (tests/student_helpers.py, the venv
+test_student_install.py uses), so it cannot lean on the repository.
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ from pathlib import Path
 import nbformat
 import pytest
 from book_helpers import get_book, toc_files
+from run_notebook import sliced_client
 from student_helpers import make_student_venv
 
 from robotsense.course import wheel as wheel_mod
@@ -138,40 +139,6 @@ def problems(nb: nbformat.NotebookNode) -> list[str]:
     return found
 
 
-def sliced_client(nb, **kwargs):
-    """An nbclient NotebookClient that waits for each reply in slices of 1 s.
-
-    In the stalls seen (both processes idle, the reply arriving just as the client's timeout
-    ran out) the reply had come and the wait had missed its wake-up; a new wait sees it at
-    once. Waiting in slices of 1 s bounds such a stall to a second instead of the cell's
-    timeout, and changes nothing else (the cell's own limit still holds).
-    """
-    from queue import Empty
-
-    from nbclient import NotebookClient
-
-    class Sliced(NotebookClient):
-        async def async_start_new_kernel_client(self):
-            kc = await super().async_start_new_kernel_client()
-            channel = kc.shell_channel
-            wait = channel.get_msg
-
-            async def get_msg(timeout=None):
-                end = None if timeout is None else time.monotonic() + timeout
-                while True:
-                    left = None if end is None else end - time.monotonic()
-                    try:
-                        return await wait(timeout=1.0 if left is None else max(0.0, min(1.0, left)))
-                    except Empty:
-                        if left is not None and left <= 1.0:
-                            raise
-
-            channel.get_msg = get_msg
-            return kc
-
-    return Sliced(nb, **kwargs)
-
-
 @pytest.mark.parametrize("chapter", CHAPTERS)
 def test_chapter_notebook_runs_alone_top_to_bottom(html, chapter, tmp_path):
     from nbclient.exceptions import CellExecutionError
@@ -206,26 +173,26 @@ def test_chapter_notebook_runs_alone_top_to_bottom(html, chapter, tmp_path):
     assert not written, f"{chapter} wrote files next to the notebook: {written}"
 
 
-def test_killian_chapter_runs_in_the_student_install(html, tmp_path, tmp_path_factory):
+def test_killian_chapter_runs_in_the_student_install(html, tmp_path):
     """The downloaded chapter needs only the wheel's student install, not the repository."""
     download = tmp_path / "Downloads"
     download.mkdir()
     wheel = wheel_mod.build_wheel()
     shutil.copy(wheel, download / wheel.name)
-    venv, env, _ = make_student_venv(STUDENT_MINOR, download, tmp_path_factory)
+    venv, env, _ = make_student_venv(STUDENT_MINOR, download)
     name = f"{Path(STUDENT_CHAPTER).name}.ipynb"
     nb = notebook_of(html, STUDENT_CHAPTER)
     # one cell more, at the end: where the kernel's Python and robotsense come from
     where = "import sys, robotsense\nprint(sys.prefix)\nprint(robotsense.__file__)"
     nb.cells.append(nbformat.v4.new_code_cell(where))
     nbformat.write(nb, download / name)
-    out = tmp_path / "executed"
+    out = tmp_path / "executed" / "executed.ipynb"
+    # nbclient run by the venv's own Python with the sliced wait of run_notebook.py (`jupyter
+    # nbconvert --execute` was seen to sit idle to the cell timeout with the reply there)
     result = subprocess.run(
         [
-            "jupyter", "nbconvert", "--to", "notebook", "--execute", name,
-            f"--ExecutePreprocessor.timeout={CELL_TIMEOUT}",
-            "--ExecutePreprocessor.kernel_name=python3",
-            f"--output-dir={out}", "--output=executed",
+            str(venv / "bin" / "python"), str(Path(__file__).with_name("run_notebook.py")),
+            name, str(out), f"--timeout={CELL_TIMEOUT}", "--kernel=python3",
         ],
         cwd=download,
         env=env,
@@ -235,7 +202,7 @@ def test_killian_chapter_runs_in_the_student_install(html, tmp_path, tmp_path_fa
         check=False,
     )  # fmt: skip
     assert result.returncode == 0, f"python3.{STUDENT_MINOR}:\n{result.stderr[-4000:]}"
-    nb = nbformat.read(out / "executed.ipynb", as_version=4)
+    nb = nbformat.read(out, as_version=4)
     assert not problems(nb), f"python3.{STUDENT_MINOR}:\n" + "\n\n".join(problems(nb))
     prefix, module = nb.cells[-1].outputs[0].text.split()
     assert Path(prefix) == venv, f"the kernel ran in {prefix}, not in the student's venv"

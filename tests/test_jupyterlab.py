@@ -225,7 +225,7 @@ def student_lab_venv(tmp_path_factory):
     wheel = wheel_mod.build_wheel()
     download = tmp_path_factory.mktemp("lab-download")
     shutil.copy(wheel, download / wheel.name)
-    venv, env, _ = make_student_venv(11, download, tmp_path_factory)
+    venv, env, _ = make_student_venv(11, download)
     return venv, env
 
 

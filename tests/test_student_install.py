@@ -50,10 +50,10 @@ def student_zip(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module", params=MINORS, ids=[f"py3{m}" for m in MINORS])
-def student_env(request, student_zip, tmp_path_factory) -> tuple[int, Path, dict[str, str]]:
+def student_env(request, student_zip) -> tuple[int, Path, dict[str, str]]:
     """(minor, venv, env): a fresh venv made with the README's one student command."""
     minor = request.param
-    venv, env, seconds = make_student_venv(minor, student_zip, tmp_path_factory)
+    venv, env, seconds = make_student_venv(minor, student_zip)
     print(f"install on python3.{minor}: {seconds:.1f} s")
     return minor, venv, env
 

@@ -17,11 +17,15 @@ from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .autograde import Graded, GradeOptions, WorkerError, autograde_each
 from .escape import printable
 from .layout import Course, CourseError, NbgraderResult
 from .wheel import WheelError, build_wheel
+
+if TYPE_CHECKING:
+    from tqdm import tqdm
 
 #: nbgrader's feedback preprocessors with :class:`.hidden.HideHiddenTests` in front (kept as
 #: names: the class is imported by nbgrader's process, not by this one).
@@ -161,6 +165,13 @@ def _require_in_gradebook(course: Course, assignment: str) -> None:
         )
 
 
+def _progress_bar(total: int, desc: str, shown: bool) -> tqdm:
+    """The progress bar of a step over students, on stderr (none when not ``shown``)."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="student", file=sys.stderr, disable=not shown)
+
+
 def submission_scores(course: Course, assignment: str, student: str) -> StudentResult:
     """Score, maximum and failing test cells of one graded submission, from the gradebook."""
     from nbgrader.api import MissingEntry
@@ -199,8 +210,6 @@ def grade(
     so a second run gives the same gradebook. A student whose grading fails (more than
     ``options.timeout`` seconds, an error of nbgrader) is reported and the others go on.
     """
-    from tqdm import tqdm
-
     options = options or GradeOptions()
     submitted, misnamed = _to_grade(course, assignment, students)
     results = [
@@ -212,13 +221,7 @@ def grade(
         )
         for name in misnamed
     ]
-    bar = tqdm(
-        total=len(submitted),
-        desc=f"grading {assignment}",
-        unit="student",
-        file=sys.stderr,
-        disable=not progress,
-    )
+    bar = _progress_bar(len(submitted), f"grading {assignment}", progress)
     if options.cluster:  # on a Dask cluster: the same Graded items, one by one
         from .cluster import cluster_each
 
@@ -393,8 +396,6 @@ def feedback_report(
     fails (a notebook too large, the memory or time limit, an error of nbgrader) is listed
     in ``failed`` with the reason; the others get theirs.
     """
-    from tqdm import tqdm
-
     from .feedback import feedback_all
 
     course.check_assignment(assignment)
@@ -414,13 +415,7 @@ def feedback_report(
         else [f"--GenerateFeedback.preprocessors={name}" for name in FEEDBACK_PREPROCESSORS]
     )
     report = FeedbackReport(assignment)
-    bar = tqdm(
-        total=len(targets),
-        desc=f"feedback {assignment}",
-        unit="student",
-        file=sys.stderr,
-        disable=not progress,
-    )
+    bar = _progress_bar(len(targets), f"feedback {assignment}", progress)
 
     def done(run) -> None:
         report.files.extend(run.files)

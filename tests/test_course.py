@@ -668,11 +668,13 @@ def test_a_slot_takes_the_next_hand_in_while_its_worker_grades_and_keeps_every_s
 
         def receive(self, student):
             events.append(f"receive {student}")
+            if student == "s5":
+                raise RuntimeError("a result line that does not parse")
             self.notes = [f"note of {student}"]
             (self.scratch / "ag" / student / "a1").mkdir(parents=True)
             return NbgraderResult(0, "")
 
-    todo = ["s1", "s2", "s3", "s4", "s5"]
+    todo = ["s1", "s2", "s3", "s4", "s5", "s6"]
 
     def prepare(student, folder):
         events.append(f"intake {student}")
@@ -689,8 +691,9 @@ def test_a_slot_takes_the_next_hand_in_while_its_worker_grades_and_keeps_every_s
 
     graded = list(autograde.grade_pipelined(Slot(), next_student, prepare, apply))
     by_name = {g.student: g for g in graded}
-    assert sorted(by_name) == ["s1", "s2", "s3", "s4", "s5"], "every student once"
-    assert [by_name[s].run.ok for s in ("s1", "s4", "s5")] == [True] * 3
+    assert sorted(by_name) == ["s1", "s2", "s3", "s4", "s5", "s6"], "every student once"
+    assert [by_name[s].run.ok for s in ("s1", "s4", "s6")] == [True] * 3
+    assert "RuntimeError: a result line" in by_name["s5"].run.log  # only s5 lost its result
     assert "ValueError: not a notebook" in by_name["s2"].run.log  # its intake failed
     assert "BrokenPipeError" in by_name["s3"].run.log  # the worker could not take it
     assert by_name["s4"].notes == ["intake note of s4", "note of s4"]

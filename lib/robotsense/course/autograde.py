@@ -640,7 +640,10 @@ def grade_pipelined(
                 in_flight = None
             following = take_next()  # while the worker grades in_flight
             continue
-        run = slot.receive(in_flight.student)
+        try:
+            run = slot.receive(in_flight.student)
+        except Exception as exc:  # noqa: BLE001 - reported for this student only
+            run = _failure(exc)
         done, notes, in_flight = in_flight, list(slot.notes), None
         if following is not None and following.failed is None:
             in_flight, following = _send(slot, following), None

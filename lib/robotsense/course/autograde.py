@@ -28,7 +28,6 @@ second run grades everybody again from scratch and gives the same gradebook.
 from __future__ import annotations
 
 import contextlib
-import functools
 import json
 import os
 import queue
@@ -42,6 +41,7 @@ import time
 import types
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 from .intake import intake
@@ -607,52 +607,37 @@ def grade_pipelined(
     prepare: Callable[[str, Path], list[str]],
     apply: Callable[[str, Path, Path], None],
 ) -> Iterator[Graded]:
-    """Grade in ``slot`` each student ``next_student()`` gives (until it gives None), as
-    :func:`grade_in_slot` does one by one, but without the worker waiting for the parent:
-    while the worker grades a student, the next one's hand-in is taken in, and the last
-    one's result is applied after the worker has the next. Yields each student as done.
+    """Grade in ``slot`` each student ``next_student()`` gives (until it gives None, which
+    it then keeps giving), as :func:`grade_in_slot` does one by one, but without the worker
+    waiting for the parent: while the worker grades a student, the next one's hand-in is
+    taken in, and the last one's result is applied after the worker has the next. Yields
+    each student as done.
     """
-    in_flight: _Taken | None = None  # the student the worker grades now
-    following: _Taken | None = None  # taken in, not yet sent
-    exhausted = False
 
     def take_next() -> _Taken | None:
-        nonlocal exhausted
-        student = None if exhausted else next_student()
-        exhausted = student is None
-        return (
-            None
-            if student is None
-            else _take_in(slot, student, functools.partial(prepare, student))
-        )
+        student = next_student()
+        return None if student is None else _take_in(slot, student, partial(prepare, student))
 
-    following = take_next()
+    in_flight: _Taken | None = None  # the student the worker grades now
+    following = take_next()  # taken in, not yet sent
     while in_flight is not None or following is not None:
-        if in_flight is None:
-            assert following is not None
-            if following.failed is not None:
-                yield following.failed
-                following = take_next()
-                continue
-            in_flight, following = _send(slot, following), None
-            if in_flight.failed is not None:
-                yield in_flight.failed
-                in_flight = None
-            following = take_next()  # while the worker grades in_flight
-            continue
-        try:
-            run = slot.receive(in_flight.student)
-        except Exception as exc:  # noqa: BLE001 - reported for this student only
-            run = _failure(exc)
-        done, notes, in_flight = in_flight, list(slot.notes), None
-        if following is not None and following.failed is None:
-            in_flight, following = _send(slot, following), None
-            if in_flight.failed is not None:
-                yield in_flight.failed
-                in_flight = None
-        yield _take_back(slot, done, run, notes, functools.partial(apply, done.student))
-        if following is None:
-            following = take_next()
+        finished = None
+        if in_flight is not None:
+            try:
+                run = slot.receive(in_flight.student)
+            except Exception as exc:  # noqa: BLE001 - reported for this student only
+                run = _failure(exc)
+            finished, in_flight = (in_flight, run, list(slot.notes)), None
+        if following is not None:  # to the worker before the last result is copied back
+            sent = following if following.failed is not None else _send(slot, following)
+            if sent.failed is not None:
+                yield sent.failed
+            else:
+                in_flight = sent
+        if finished is not None:
+            done, run, notes = finished
+            yield _take_back(slot, done, run, notes, partial(apply, done.student))
+        following = take_next()  # while the worker grades in_flight
 
 
 def _send(slot: _Slot, taken: _Taken) -> _Taken:

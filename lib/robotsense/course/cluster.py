@@ -191,13 +191,6 @@ class Setup:
     options: dict[str, Any]  # the fields of GradeOptions
 
 
-def _claim_slot() -> tuple[int, int]:
-    """A slot number no other grading task of this machine holds, and its lock's file."""
-    from .autograde import claim_slot
-
-    return claim_slot(SLOT_FIRST, SLOT_COUNT, "cluster")
-
-
 RUN_PREFIX = "course-cluster-run-"
 
 
@@ -240,8 +233,9 @@ class _Run:
                 return self.free.pop()
         fd = None
         try:
-            number, fd = _claim_slot()
-            from .autograde import _Slot
+            from .autograde import _Slot, claim_slot
+
+            number, fd = claim_slot(SLOT_FIRST, SLOT_COUNT, "cluster")
 
             slot = _Slot(self.course, self.setup.assignment, number, self.base, self.options)
             (slot.scratch / "gradebook.db").write_bytes(self.setup.gradebook)

@@ -644,17 +644,15 @@ class GuardedExecute(Execute):
         return result
 
     async def _async_ask(self, request: str, deadline: float, on_callback) -> dict:
-        import zmq
-        import zmq.asyncio
-
         from .driver import CALLBACK, LANE
 
         pending: str | None = None  # sent at the first prompt of a lane opened now
         if self._lane is None:
-            self._lane_prefix = f"{LANE}{secrets.token_hex(8)} "
+            tag = secrets.token_hex(8)
+            self._lane_prefix = f"{LANE}{tag} "
             # the tripwire's digest comes back with the lane's reply (see _probe_after)
             self._lane = self.kc.execute(
-                _LANE.format(self._lane_prefix[len(LANE) : -1]),
+                _LANE.format(tag),
                 silent=True,
                 store_history=False,
                 allow_stdin=True,
@@ -664,10 +662,7 @@ class GuardedExecute(Execute):
         else:
             self.kc.input(request)
         msg_id = self._lane
-        shell, stdin = self.kc.shell_channel, self.kc.stdin_channel
-        poller = zmq.asyncio.Poller()
-        poller.register(shell.socket, zmq.POLLIN)
-        poller.register(stdin.socket, zmq.POLLIN)
+        shell, stdin, poller = self._shell_and_stdin()
         interrupted: float | None = None
         while True:
             now = time.monotonic()
@@ -732,9 +727,8 @@ class GuardedExecute(Execute):
             run_sync(self.km.shutdown_kernel)(now=True, restart=True)
         return _STUCK
 
-    async def _lane_end(self, msg_id: str, deadline: float) -> dict | None:
-        """The reply of the lane's execution (None if none came by ``deadline``); a prompt
-        asked meanwhile gets ""."""
+    def _shell_and_stdin(self):
+        """The kernel's shell and stdin channels and a poller of both (for the lane)."""
         import zmq
         import zmq.asyncio
 
@@ -742,6 +736,12 @@ class GuardedExecute(Execute):
         poller = zmq.asyncio.Poller()
         poller.register(shell.socket, zmq.POLLIN)
         poller.register(stdin.socket, zmq.POLLIN)
+        return shell, stdin, poller
+
+    async def _lane_end(self, msg_id: str, deadline: float) -> dict | None:
+        """The reply of the lane's execution (None if none came by ``deadline``); a prompt
+        asked meanwhile gets ""."""
+        shell, stdin, poller = self._shell_and_stdin()
         while (left := deadline - time.monotonic()) > 0:
             events = dict(await poller.poll(timeout=int(1000 * min(left, 1.0))))
             if not events:
@@ -774,18 +774,7 @@ class GuardedExecute(Execute):
             raise
         except Exception:  # noqa: BLE001 - a timeout or a garbled reply: no answer
             return None
-        if not reply or reply["content"].get("status") != "ok":
-            return None
-        data = reply["content"].get("user_expressions", {}).get("ids", {})
-        if data.get("status") != "ok":
-            return None
-        text = data.get("data", {}).get("text/plain", "")
-        try:
-            import ast
-
-            return ast.literal_eval(text)
-        except (ValueError, SyntaxError):
-            return None
+        return _expression(reply, "ids") if reply else None
 
     def _changes(self, now: dict | None) -> list[str]:
         if now is None:
